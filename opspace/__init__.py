@@ -1,0 +1,2 @@
+"""The ``opspace`` command line (``opspace --help``). Nothing imports this package; it sits
+on top of ``robots``, ``osc`` and ``learning``."""

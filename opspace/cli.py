@@ -1,0 +1,62 @@
+"""``opspace`` console script: one subcommand per module of :mod:`opspace.commands`.
+
+Each command module defines ``NAME``, ``HELP``, ``add_arguments(parser)`` and ``run(args) -> int``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import sys
+
+from robots.errors import OpspaceError
+
+COMMANDS = ("validate", "track", "learn", "bench", "policy_search")
+
+
+def _modules():
+    for name in COMMANDS:
+        try:
+            yield importlib.import_module(f"opspace.commands.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name != f"opspace.commands.{name}":
+                raise
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="opspace", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for mod in _modules():
+        p = sub.add_parser(mod.NAME, help=mod.HELP, description=mod.HELP)
+        mod.add_arguments(p)
+        p.set_defaults(_run=mod.run)
+    return parser
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args._run(args))
+    except OpspaceError as exc:
+        print(f"opspace {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+def print_json(obj) -> None:
+    """Print one JSON object (numpy scalars and arrays converted)."""
+    print(json.dumps(obj, indent=2, sort_keys=True, default=_to_builtin))
+
+
+def _to_builtin(o):
+    import numpy as np
+
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, np.generic):
+        return o.item()
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,273 @@
+"""A robot arm: one description, a Pinocchio model and a MuJoCo model that agree.
+
+Conventions (used everywhere in opspace):
+
+* Dynamics ``M(q) qdd + h(q, v) = u`` with ``h = C(q, v) v + g(q)`` (Pinocchio
+  ``nonLinearEffects``, MuJoCo ``qfrc_bias``). The papers write ``M qdd = u + F``: ``F = -h``.
+* The world frame is the robot base. Spatial quantities of the task point are expressed
+  LOCAL_WORLD_ALIGNED: origin at the task point, axes of the world. 6-D quantities are stacked
+  ``[linear; angular]`` (Pinocchio's order).
+* SI units: rad, m, s, kg, N m. Configurations ``q`` and velocities ``v`` have length ``nv``
+  (only revolute and prismatic joints are supported, so ``nq == nv``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import NamedTuple
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+
+from .checks import as_vector, readonly
+from .errors import InvalidValueError, UnknownNameError
+from .mjcf import build_mjcf, joint_axis, payload_inertia
+
+
+class Snapshot(NamedTuple):
+    """Everything a control step needs at one state, from one Pinocchio pass.
+
+    Arrays are read-only. ``n`` = number of joints, ``m`` = task dimension.
+
+    Attributes:
+        q: joint positions [rad or m], shape (n,).
+        v: joint velocities [rad/s or m/s], shape (n,).
+        pos: task-point position in the world [m], shape (3,).
+        R: task-frame orientation, world_R_task, shape (3, 3).
+        J6: task-point Jacobian, LOCAL_WORLD_ALIGNED, ``[linear; angular]``, shape (6, n).
+        Jdot_v6: classical task-point acceleration at zero ``qdd``, ``[linear; angular]``
+            [m/s^2, rad/s^2], shape (6,).
+        x: default-task coordinates ``pos[task_rows]`` [m], shape (m,).
+        J: default-task Jacobian ``J6[task_rows]``, shape (m, n).
+        Jdot_v: default-task ``Jdot v`` [m/s^2], shape (m,).
+        M: joint-space inertia matrix [kg m^2], symmetric, shape (n, n).
+        Minv: its inverse, shape (n, n).
+        h: ``C(q, v) v + g(q)`` [N m], shape (n,).
+        g: gravity torque ``g(q)`` [N m], shape (n,).
+    """
+
+    q: np.ndarray
+    v: np.ndarray
+    pos: np.ndarray
+    R: np.ndarray
+    J6: np.ndarray
+    Jdot_v6: np.ndarray
+    x: np.ndarray
+    J: np.ndarray
+    Jdot_v: np.ndarray
+    M: np.ndarray
+    Minv: np.ndarray
+    h: np.ndarray
+    g: np.ndarray
+
+    @property
+    def xd(self) -> np.ndarray:
+        """Default-task velocity ``J v`` [m/s], shape (m,)."""
+        return self.J @ self.v
+
+
+class Robot:
+    """An arm built from one description: Pinocchio ``model`` and MuJoCo ``mj_model``.
+
+    Build one with :func:`from_urdf` or :func:`robots.load`. The MuJoCo model is generated from
+    the Pinocchio model (see :mod:`robots.mjcf`), so joint axes, placements, masses, centres of
+    mass and inertias are identical by construction; the tests prove the dynamics agree.
+
+    Attributes:
+        name: registry name.
+        model: ``pinocchio.Model`` (read it, do not modify it).
+        mj_model: ``mujoco.MjModel`` compiled from :attr:`mjcf`.
+        nv: number of joints.
+        joint_names: names of the joints, in ``q`` order.
+        task_frame: name of the task-point frame (a Pinocchio frame and a MuJoCo site).
+        task_rows: rows of the 6-D LOCAL_WORLD_ALIGNED quantities used by the default task.
+        q_home: home configuration [rad], shape (nv,).
+        q_min, q_max: joint position limits [rad], shape (nv,).
+        v_max: joint speed limits [rad/s], shape (nv,).
+        u_max: joint torque limits [N m], shape (nv,).
+        limits_source: where the limits come from.
+    """
+
+    def __init__(
+        self,
+        name: str,
+        model: pin.Model,
+        task_frame: str,
+        task_rows,
+        q_home,
+        limits_source: str,
+    ) -> None:
+        if model.nq != model.nv:
+            raise InvalidValueError(f"{name}: only revolute/prismatic joints are supported (nq={model.nq}, nv={model.nv})")
+        frames = [f.name for f in model.frames]
+        if not model.existFrame(task_frame):
+            raise UnknownNameError("frame", task_frame, frames)
+        self.name = name
+        self.model = model
+        self.data = model.createData()
+        self.nv = model.nv
+        self.joint_names = tuple(model.names[j] for j in range(1, model.njoints))
+        for jid in range(1, model.njoints):
+            joint_axis(model, jid)  # raises for unsupported joint types
+        self.task_frame = task_frame
+        self.frame_id = model.getFrameId(task_frame)
+        if model.frames[self.frame_id].parentJoint == 0:
+            raise InvalidValueError(f"task frame {task_frame!r} is fixed to the world; it must move with a joint")
+        self.task_rows = tuple(int(r) for r in task_rows)
+        if not self.task_rows or any(r not in range(6) for r in self.task_rows):
+            raise InvalidValueError(f"task_rows: expected indices in 0..5, got {self.task_rows}")
+        self.q_min = readonly(model.lowerPositionLimit.copy())
+        self.q_max = readonly(model.upperPositionLimit.copy())
+        self.v_max = readonly(model.velocityLimit.copy())
+        self.u_max = readonly(model.effortLimit.copy())
+        self.limits_source = limits_source
+        self.q_home = readonly(as_vector(q_home, self.nv, "q_home"))
+        if np.any(self.q_home < self.q_min) or np.any(self.q_home > self.q_max):
+            raise InvalidValueError(f"{name}: q_home {self.q_home} outside the joint limits")
+        rows = self.task_rows
+        contiguous = rows == tuple(range(rows[0], rows[0] + len(rows)))
+        self._rows = slice(rows[0], rows[-1] + 1) if contiguous else list(rows)
+        self._position_task = max(rows) < 3
+        self.mjcf = build_mjcf(model, name, task_frame)
+        self.mj_model = mujoco.MjModel.from_xml_string(self.mjcf)
+        self.site_id = mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_SITE, task_frame)
+        self._zero = np.zeros(self.nv)
+
+    def __repr__(self) -> str:
+        return f"Robot({self.name!r}, nv={self.nv}, task_frame={self.task_frame!r}, task_rows={self.task_rows})"
+
+    @property
+    def m(self) -> int:
+        """Dimension of the default task."""
+        return len(self.task_rows)
+
+    def mujoco_model(self, joint_limits: bool = False, armature: float = 0.0) -> mujoco.MjModel:
+        """A MuJoCo model of this robot, optionally with position limits or armature.
+
+        Args:
+            joint_limits: enforce position limits in MuJoCo (constraint forces enter ``qacc``).
+            armature: rotor inertia [kg m^2] added on every joint (unknown to :attr:`model`).
+        """
+        if not joint_limits and armature == 0.0:
+            return self.mj_model
+        text = build_mjcf(self.model, self.name, self.task_frame, joint_limits=joint_limits, armature=armature)
+        return mujoco.MjModel.from_xml_string(text)
+
+    def with_payload(self, mass: float) -> "Robot":
+        """The same robot with a payload sphere of ``mass`` [kg] at the task point, on BOTH sides.
+
+        The payload's inertia is added to the link carrying the task frame, in the Pinocchio
+        model and hence in the MuJoCo model generated from it. This is the "true" robot of a
+        mismatch study; ``Simulation(robot, payload=mass)`` simulates it.
+        """
+        if not np.isfinite(mass) or mass < 0:
+            raise InvalidValueError(f"payload mass: expected a finite value >= 0 kg, got {mass}")
+        model = self.model.copy()
+        frame = model.frames[self.frame_id]
+        model.appendBodyToJoint(frame.parentJoint, payload_inertia(mass, frame.placement), pin.SE3.Identity())
+        return Robot(self.name, model, self.task_frame, self.task_rows, self.q_home, self.limits_source)
+
+    def kinematics(self, q, v=None) -> Snapshot:
+        """One Pinocchio pass at ``(q, v)``: task kinematics and joint-space dynamics.
+
+        Args:
+            q: joint positions [rad], shape (nv,).
+            v: joint velocities [rad/s], shape (nv,); zero if omitted.
+
+        Returns:
+            A read-only :class:`Snapshot`.
+        """
+        q = as_vector(q, self.nv, "q")
+        v = self._zero.copy() if v is None else as_vector(v, self.nv, "v")
+        return self._snapshot(q, v)
+
+    def _snapshot(self, q: np.ndarray, v: np.ndarray) -> Snapshot:
+        # q and v are private copies here; the hot path avoids every avoidable numpy call
+        model, data, fid, rows = self.model, self.data, self.frame_id, self._rows
+        pin.computeAllTerms(model, data, q, v)
+        M, h, g = data.M.copy(), data.nle.copy(), data.g.copy()
+        Minv = pin.computeMinverse(model, data, q).copy()
+        J6 = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED).copy()
+        oMf = pin.updateFramePlacement(model, data, fid)
+        pos, R = oMf.translation.copy(), oMf.rotation.copy()
+        # classical acceleration at qdd = 0 needs a kinematic pass with a = 0 (about 1 us)
+        pin.forwardKinematics(model, data, q, v, self._zero)
+        Jdot_v6 = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED).vector
+        for a in (q, v, M, Minv, h, g, J6, pos, R, Jdot_v6):
+            a.flags.writeable = False
+        x = pos[rows] if self._position_task else readonly(self._task_coords(pos, R))
+        return Snapshot(q, v, pos, R, J6, Jdot_v6, x, J6[rows], Jdot_v6[rows], M, Minv, h, g)
+
+    def _task_coords(self, pos: np.ndarray, R: np.ndarray) -> np.ndarray:
+        if max(self.task_rows) < 3:
+            return pos[list(self.task_rows)]
+        # rotational rows of the default task: the rotation vector log(R) (world axes)
+        return np.concatenate([pos, pin.log3(R)])[self._rows]
+
+    def forward(self, q) -> np.ndarray:
+        """Task-point position [m] at ``q``, shape (3,)."""
+        q = as_vector(q, self.nv, "q")
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return self.data.oMf[self.frame_id].translation.copy()
+
+    def random_state(self, seed=None, margin: float = 0.1, speed: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+        """A random state within limits.
+
+        Args:
+            seed: int or ``numpy.random.Generator``.
+            margin: fraction of each joint range kept clear at both ends (0 <= margin < 0.5).
+            speed: fraction of the speed limit used as the bound on |v|.
+
+        Returns:
+            ``(q, v)``, each shape (nv,), uniform within the shrunken limits.
+        """
+        if not 0.0 <= margin < 0.5:
+            raise InvalidValueError(f"margin: expected 0 <= margin < 0.5, got {margin}")
+        rng = np.random.default_rng(seed)
+        span = self.q_max - self.q_min
+        q = rng.uniform(self.q_min + margin * span, self.q_max - margin * span)
+        v = rng.uniform(-speed * self.v_max, speed * self.v_max)
+        return q, v
+
+
+def from_urdf(
+    path,
+    task_frame: str,
+    lock_joints=(),
+    name: str | None = None,
+    q_home=None,
+    task_rows=(0, 1, 2),
+    gravity=(0.0, 0.0, -9.81),
+    limits_source: str | None = None,
+) -> Robot:
+    """Build a :class:`Robot` from a URDF file.
+
+    Args:
+        path: URDF file. Meshes are not read.
+        task_frame: frame (URDF link or joint name) whose origin is the task point.
+        lock_joints: names of joints to lock at zero (their links' inertia is folded into
+            the parent link, as Pinocchio's ``buildReducedModel`` does).
+        name: robot name (default: the URDF's file stem).
+        q_home: home configuration of the remaining joints [rad] (default: the middle of the limits).
+        task_rows: rows of the 6-D LOCAL_WORLD_ALIGNED task used by default (0..2 position).
+        gravity: gravity in the world frame [m/s^2], shape (3,).
+        limits_source: documentation of where the URDF limits come from.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InvalidValueError(f"URDF file {str(path)!r} does not exist")
+    full = pin.buildModelFromUrdf(str(path))
+    names = list(full.names)[1:]
+    unknown = [j for j in lock_joints if j not in names]
+    if unknown:
+        raise UnknownNameError("joint", unknown[0], names)
+    lock_ids = [full.getJointId(j) for j in lock_joints]
+    model = pin.buildReducedModel(full, lock_ids, pin.neutral(full)) if lock_ids else full
+    model.gravity = pin.Motion(np.asarray(gravity, dtype=float), np.zeros(3))
+    if q_home is None:
+        q_home = 0.5 * (model.lowerPositionLimit + model.upperPositionLimit)
+    return Robot(
+        name or path.stem, model, task_frame, task_rows, q_home,
+        limits_source or f"URDF <limit> tags of {path.name}",
+    )

@@ -1,0 +1,199 @@
+"""MuJoCo simulation of a :class:`~robots.robot.Robot` under joint torques.
+
+Integration is MuJoCo's semi-implicit Euler at ``dt`` (default 1 ms). After :meth:`Simulation.step`,
+:attr:`Simulation.qacc` is the joint acceleration the applied command produced at the state it
+was applied in: ``M(q) qacc + h(q, v) = u (+ mismatch terms)``. This is the signal learners
+relabel their samples with.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Callable
+
+import mujoco
+import numpy as np
+
+from .checks import as_vector
+from .errors import InvalidValueError, ModelFileError, SimulationError
+from .files import load_npz, save_npz_atomic
+from .robot import Robot
+
+
+class Simulation:
+    """Torque-controlled MuJoCo simulation of ``robot``.
+
+    The mismatch options are all off by default; then the simulated dynamics are exactly those
+    of ``robot.model``. Each option makes the plant differ from the nominal Pinocchio model:
+
+    Args:
+        robot: the robot (its ``mj_model`` is the plant unless an option changes it).
+        dt: time step [s].
+        payload: mass [kg] of a sphere rigidly attached at the task point.
+        friction: joint viscous friction coefficient [N m s/rad]; scalar or shape (n,).
+            Applied explicitly as ``-friction * v``, so ``qacc`` stays exact under Euler.
+        armature: rotor inertia [kg m^2] added on every joint.
+        torque_noise: standard deviation [N m] of Gaussian noise added to every command.
+        joint_limits: let MuJoCo enforce the position limits (constraint forces then enter qacc).
+        seed: seed or ``numpy.random.Generator`` of the torque noise.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        dt: float = 1e-3,
+        payload: float = 0.0,
+        friction=0.0,
+        armature: float = 0.0,
+        torque_noise: float = 0.0,
+        joint_limits: bool = False,
+        seed=None,
+    ) -> None:
+        for label, val in (("dt", dt), ("payload", payload), ("armature", armature), ("torque_noise", torque_noise)):
+            if not np.isfinite(val) or val < 0 or (label == "dt" and val == 0):
+                raise InvalidValueError(f"{label}: expected a finite value {'> 0' if label == 'dt' else '>= 0'}, got {val}")
+        self.robot = robot
+        n = robot.nv
+        self.friction = np.broadcast_to(np.asarray(friction, dtype=float), (n,)).copy()
+        if not np.all(np.isfinite(self.friction)) or np.any(self.friction < 0):
+            raise InvalidValueError(f"friction: expected finite values >= 0 N m s/rad, got {friction}")
+        self.payload, self.armature, self.torque_noise = float(payload), float(armature), float(torque_noise)
+        plant = robot.with_payload(payload) if payload > 0 else robot
+        self.model = plant.mujoco_model(joint_limits=joint_limits, armature=armature)
+        self.model.opt.timestep = dt
+        self.data = mujoco.MjData(self.model)
+        self.dt = float(dt)
+        self._rng = np.random.default_rng(seed)
+        self._steps = 0
+        self.qacc = np.zeros(n)
+        self.last_u = np.zeros(n)
+        self.reset(robot.q_home)
+
+    @property
+    def mismatched(self) -> bool:
+        """True when the plant differs from the nominal ``robot.model``."""
+        return bool(self.payload or self.armature or self.torque_noise or np.any(self.friction))
+
+    def reset(self, q=None, v=None) -> None:
+        """Set the state (default: home configuration at rest) and time 0."""
+        n = self.robot.nv
+        q = self.robot.q_home if q is None else as_vector(q, n, "q")
+        v = np.zeros(n) if v is None else as_vector(v, n, "v")
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[:] = q
+        self.data.qvel[:] = v
+        mujoco.mj_forward(self.model, self.data)
+        self.qacc = np.zeros(n)
+        self._steps = 0
+
+    @property
+    def q(self) -> np.ndarray:
+        """Joint positions [rad], shape (n,) (a copy)."""
+        return self.data.qpos.copy()
+
+    @property
+    def v(self) -> np.ndarray:
+        """Joint velocities [rad/s], shape (n,) (a copy)."""
+        return self.data.qvel.copy()
+
+    @property
+    def time(self) -> float:
+        """Simulated time [s]."""
+        return float(self.data.time)
+
+    @property
+    def n_constraints(self) -> int:
+        """Active constraint rows in the last step (joint limits, when enabled)."""
+        return int(self.data.nefc)
+
+    def step(self, u) -> None:
+        """Apply joint torques ``u`` [N m], shape (n,), for one step of ``dt``.
+
+        Raises :class:`~robots.errors.NonFiniteError` for a non-finite command and
+        :class:`~robots.errors.SimulationError` if the state becomes non-finite or MuJoCo warns.
+        """
+        u = as_vector(u, self.robot.nv, "u")
+        self.last_u = u
+        applied = u - self.friction * self.data.qvel
+        if self.torque_noise:
+            applied = applied + self.torque_noise * self._rng.standard_normal(u.shape)
+        self.data.qfrc_applied[:] = applied
+        t = self.time
+        mujoco.mj_step(self.model, self.data)
+        self._steps += 1
+        self.qacc = self.data.qacc.copy()
+        finite = np.all(np.isfinite(self.data.qpos)) and np.all(np.isfinite(self.data.qvel))
+        warned = [mujoco.mjtWarning(i).name for i, w in enumerate(self.data.warning) if w.number > 0]
+        if not finite or warned:
+            what = "non-finite state" if not finite else f"MuJoCo warning {', '.join(warned)}"
+            raise SimulationError(f"{what} at step {self._steps} (t = {t:.4f} s) after applying u = {u}")
+
+
+@dataclasses.dataclass
+class Log:
+    """A recorded run. Arrays have one row per control step ``k``: the state ``(q, v)`` at
+    time ``t`` when ``u`` was applied, the acceleration ``qacc`` it produced, and the task
+    coordinates ``x`` of that state.
+
+    Attributes:
+        t: times [s], shape (K,).
+        q, v, qacc, u: shape (K, n).
+        x: task coordinates [m], shape (K, m).
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    qacc: np.ndarray
+    u: np.ndarray
+    x: np.ndarray
+
+    FIELDS = ("t", "q", "v", "qacc", "u", "x")
+
+    def save(self, path) -> None:
+        """Write to ``.npz`` atomically (a temporary file in the same folder, then rename)."""
+        save_npz_atomic(path, {f: getattr(self, f) for f in self.FIELDS})
+
+    @classmethod
+    def load(cls, path) -> "Log":
+        """Read a log written by :meth:`save`; a corrupt or foreign file raises ModelFileError."""
+        arrays = load_npz(path, cls.FIELDS)
+        k = len(arrays["t"])
+        if any(len(arrays[f]) != k for f in cls.FIELDS):
+            raise ModelFileError(f"{path}: arrays of unequal length {[arrays[f].shape for f in cls.FIELDS]}")
+        return cls(**arrays)
+
+
+def rollout(
+    sim: Simulation,
+    controller: Callable[[float, np.ndarray, np.ndarray], np.ndarray],
+    duration: float,
+    progress: bool = False,
+) -> Log:
+    """Run ``u = controller(t, q, v)`` on ``sim`` for ``duration`` [s] from its current state.
+
+    Returns a :class:`Log` of every step. ``progress`` shows a tqdm bar in simulated seconds.
+    """
+    if not np.isfinite(duration) or duration <= 0:
+        raise InvalidValueError(f"duration: expected a finite value > 0 s, got {duration}")
+    steps = int(round(duration / sim.dt))
+    n, robot = sim.robot.nv, sim.robot
+    t = np.empty(steps)
+    q, v, qacc, u = (np.empty((steps, n)) for _ in range(4))
+    x = np.empty((steps, robot.m))
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=round(duration, 3), unit="sim s", leave=False)
+    for k in range(steps):
+        t[k], q[k], v[k] = sim.time, sim.q, sim.v
+        x[k] = robot.forward(q[k])[list(robot.task_rows)] if max(robot.task_rows) < 3 else robot.kinematics(q[k]).x
+        u[k] = controller(t[k], q[k].copy(), v[k].copy())
+        sim.step(u[k])
+        qacc[k] = sim.qacc
+        if bar is not None and k % 100 == 99:
+            bar.update(100 * sim.dt)
+    if bar is not None:
+        bar.close()
+    return Log(t=t, q=q, v=v, qacc=qacc, u=u, x=x)

@@ -38,7 +38,20 @@ from .robot import Robot, Snapshot, from_urdf
 from .simulation import Log, Simulation, rollout
 
 __all__ = [
-    "InvalidValueError", "Log", "ModelFileError", "NonFiniteError", "OpspaceError", "Robot",
-    "ShapeError", "Simulation", "SimulationError", "Snapshot", "UnknownNameError", "available",
-    "example_robot_data_urdf", "from_urdf", "load", "rollout",
+    "InvalidValueError",
+    "Log",
+    "ModelFileError",
+    "NonFiniteError",
+    "OpspaceError",
+    "Robot",
+    "ShapeError",
+    "Simulation",
+    "SimulationError",
+    "Snapshot",
+    "UnknownNameError",
+    "available",
+    "example_robot_data_urdf",
+    "from_urdf",
+    "load",
+    "rollout",
 ]

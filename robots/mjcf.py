@@ -57,10 +57,7 @@ def _quat(rotation: np.ndarray) -> np.ndarray:
 def _inertial(inertia: pin.Inertia) -> str:
     i = inertia.inertia
     full = (i[0, 0], i[1, 1], i[2, 2], i[0, 1], i[0, 2], i[1, 2])
-    return (
-        f'<inertial pos="{_fmt(inertia.lever)}" mass="{inertia.mass!r}" '
-        f'fullinertia="{_fmt(full)}"/>'
-    )
+    return f'<inertial pos="{_fmt(inertia.lever)}" mass="{inertia.mass!r}" fullinertia="{_fmt(full)}"/>'
 
 
 def payload_inertia(mass: float, placement: pin.SE3) -> pin.Inertia:
@@ -95,26 +92,37 @@ def build_mjcf(
     def body(jid: int, indent: str) -> list[str]:
         placement = model.jointPlacements[jid]
         kind, axis = joint_axis(model, jid)
-        lines = [f'{indent}<body name="{model.names[jid]}_body" pos="{_fmt(placement.translation)}" '
-                 f'quat="{_fmt(_quat(placement.rotation))}">']
+        lines = [
+            f'{indent}<body name="{model.names[jid]}_body" pos="{_fmt(placement.translation)}" '
+            f'quat="{_fmt(_quat(placement.rotation))}">'
+        ]
         inner = indent + "  "
         if joint_limits:
             lo, hi = model.lowerPositionLimit[model.idx_qs[jid]], model.upperPositionLimit[model.idx_qs[jid]]
             lim = f' limited="true" range="{lo!r} {hi!r}"'
         else:
             lim = ' limited="false"'
-        lines.append(f'{inner}<joint name="{model.names[jid]}" type="{kind}" axis="{_fmt(axis)}" '
-                     f'armature="{armature!r}" damping="0" frictionloss="0"{lim}/>')
+        lines.append(
+            f'{inner}<joint name="{model.names[jid]}" type="{kind}" axis="{_fmt(axis)}" '
+            f'armature="{armature!r}" damping="0" frictionloss="0"{lim}/>'
+        )
         lines.append(inner + _inertial(model.inertias[jid]))
         kids = children.get(jid, [])
-        tip = model.jointPlacements[kids[0]].translation if kids else (
-            frame.placement.translation if frame.parentJoint == jid else np.zeros(3))
+        tip = (
+            model.jointPlacements[kids[0]].translation
+            if kids
+            else (frame.placement.translation if frame.parentJoint == jid else np.zeros(3))
+        )
         if np.linalg.norm(tip) > 1e-6:
-            lines.append(f'{inner}<geom type="capsule" fromto="0 0 0 {_fmt(tip)}" size="0.02" '
-                         f'mass="0" contype="0" conaffinity="0" rgba="0.7 0.7 0.75 1"/>')
+            lines.append(
+                f'{inner}<geom type="capsule" fromto="0 0 0 {_fmt(tip)}" size="0.02" '
+                f'mass="0" contype="0" conaffinity="0" rgba="0.7 0.7 0.75 1"/>'
+            )
         if frame.parentJoint == jid:
-            lines.append(f'{inner}<site name="{site_frame}" pos="{_fmt(frame.placement.translation)}" '
-                         f'quat="{_fmt(_quat(frame.placement.rotation))}" size="0.01"/>')
+            lines.append(
+                f'{inner}<site name="{site_frame}" pos="{_fmt(frame.placement.translation)}" '
+                f'quat="{_fmt(_quat(frame.placement.rotation))}" size="0.01"/>'
+            )
         for k in kids:
             lines.extend(body(k, inner))
         lines.append(f"{indent}</body>")

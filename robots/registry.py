@@ -37,16 +37,24 @@ def example_robot_data_urdf(relative: str) -> Path:
 
 def _planar3() -> Robot:
     return from_urdf(
-        _HERE / "planar3" / "planar3.urdf", "ee", name="planar3", q_home=PLANAR3_HOME,
-        task_rows=(0, 1), gravity=(0.0, -9.81, 0.0),
+        _HERE / "planar3" / "planar3.urdf",
+        "ee",
+        name="planar3",
+        q_home=PLANAR3_HOME,
+        task_rows=(0, 1),
+        gravity=(0.0, -9.81, 0.0),
         limits_source="robots/planar3/README.md (chosen for this toolbox; not a real arm)",
     )
 
 
 def _panda() -> Robot:
     return from_urdf(
-        example_robot_data_urdf("panda_description/urdf/panda.urdf"), "panda_hand_tcp",
-        lock_joints=PANDA_FINGERS, name="panda", q_home=PANDA_HOME, task_rows=(0, 1, 2),
+        example_robot_data_urdf("panda_description/urdf/panda.urdf"),
+        "panda_hand_tcp",
+        lock_joints=PANDA_FINGERS,
+        name="panda",
+        q_home=PANDA_HOME,
+        task_rows=(0, 1, 2),
         limits_source="<limit> tags of example-robot-data's panda.urdf (Franka datasheet values)",
     )
 

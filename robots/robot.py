@@ -99,7 +99,9 @@ class Robot:
         limits_source: str,
     ) -> None:
         if model.nq != model.nv:
-            raise InvalidValueError(f"{name}: only revolute/prismatic joints are supported (nq={model.nq}, nv={model.nv})")
+            raise InvalidValueError(
+                f"{name}: only revolute/prismatic joints are supported (nq={model.nq}, nv={model.nv})"
+            )
         frames = [f.name for f in model.frames]
         if not model.existFrame(task_frame):
             raise UnknownNameError("frame", task_frame, frames)
@@ -154,7 +156,7 @@ class Robot:
         text = build_mjcf(self.model, self.name, self.task_frame, joint_limits=joint_limits, armature=armature)
         return mujoco.MjModel.from_xml_string(text)
 
-    def with_payload(self, mass: float) -> "Robot":
+    def with_payload(self, mass: float) -> Robot:
         """The same robot with a payload sphere of ``mass`` [kg] at the task point, on BOTH sides.
 
         The payload's inertia is added to the link carrying the task frame, in the Pinocchio
@@ -268,6 +270,10 @@ def from_urdf(
     if q_home is None:
         q_home = 0.5 * (model.lowerPositionLimit + model.upperPositionLimit)
     return Robot(
-        name or path.stem, model, task_frame, task_rows, q_home,
+        name or path.stem,
+        model,
+        task_frame,
+        task_rows,
+        q_home,
         limits_source or f"URDF <limit> tags of {path.name}",
     )

@@ -9,7 +9,7 @@ relabel their samples with.
 from __future__ import annotations
 
 import dataclasses
-from typing import Callable
+from collections.abc import Callable
 
 import mujoco
 import numpy as np
@@ -51,7 +51,9 @@ class Simulation:
     ) -> None:
         for label, val in (("dt", dt), ("payload", payload), ("armature", armature), ("torque_noise", torque_noise)):
             if not np.isfinite(val) or val < 0 or (label == "dt" and val == 0):
-                raise InvalidValueError(f"{label}: expected a finite value {'> 0' if label == 'dt' else '>= 0'}, got {val}")
+                raise InvalidValueError(
+                    f"{label}: expected a finite value {'> 0' if label == 'dt' else '>= 0'}, got {val}"
+                )
         self.robot = robot
         n = robot.nv
         self.friction = np.broadcast_to(np.asarray(friction, dtype=float), (n,)).copy()
@@ -155,7 +157,7 @@ class Log:
         save_npz_atomic(path, {f: getattr(self, f) for f in self.FIELDS})
 
     @classmethod
-    def load(cls, path) -> "Log":
+    def load(cls, path) -> Log:
         """Read a log written by :meth:`save`; a corrupt or foreign file raises ModelFileError."""
         arrays = load_npz(path, cls.FIELDS)
         k = len(arrays["t"])

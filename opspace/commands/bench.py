@@ -22,6 +22,6 @@ def run(args) -> int:
         print_json(result)
     else:
         for topic, vals in result.items():
-            for key, val in (vals.items() if isinstance(vals, dict) else [("", vals)]):
+            for key, val in vals.items() if isinstance(vals, dict) else [("", vals)]:
                 print(f"{topic:12s} {key:28s} {val}")
     return 0

@@ -1,0 +1,154 @@
+r"""Metrics N of the point-wise optimal law (algorithms.md section 2.4).
+
+A metric gives, at a snapshot, what the root-free law (2.2) needs: ``N^{-1} X`` for a matrix
+``X``, and a factor ``L`` with ``L L^T = N^{-1}`` (used to shape exploration noise). The named
+metrics have closed forms that need no inversion and no square root:
+
+==========================  =========  ==============  ===================================
+name                        N          N^{-1}          classical law
+==========================  =========  ==============  ===================================
+``"resolved_acceleration"`` M^{-2}     M^2             Luh-Walker-Paul / Hsu-Hauser-Sastry
+``"khatib"``                M^{-1}     M               Khatib 1987, Gauss' principle
+``"min_torque"``            I          I               minimum squared torque
+==========================  =========  ==============  ===================================
+
+A user metric is a symmetric positive-definite matrix, shape (n, n), or a callable
+``snapshot -> matrix``; its inverse products use one Cholesky factorisation.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import scipy.linalg
+
+from robots.checks import as_array
+from robots.errors import InvalidValueError, UnknownNameError
+
+
+class Metric:
+    """Base class: subclasses give ``matrix``, ``inv_times`` and ``inv_factor``."""
+
+    name = "custom"
+    needs_model = True
+    """True when N depends on the inertia M (a learner then needs a nominal model)."""
+
+    def matrix(self, snap) -> np.ndarray:
+        """N at ``snap``, shape (n, n)."""
+        raise NotImplementedError
+
+    def inv_times(self, snap, X: np.ndarray) -> np.ndarray:
+        """``N^{-1} X`` for X of shape (n,) or (n, k)."""
+        raise NotImplementedError
+
+    def inv_factor(self, snap) -> np.ndarray:
+        """A factor L with ``L L^T = N^{-1}``, shape (n, n)."""
+        raise NotImplementedError
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}()"
+
+
+class ResolvedAcceleration(Metric):
+    """N = M^{-2}: resolved-acceleration control."""
+
+    name = "resolved_acceleration"
+
+    def matrix(self, snap):
+        return snap.Minv @ snap.Minv
+
+    def inv_times(self, snap, X):
+        return snap.M @ (snap.M @ X)
+
+    def inv_factor(self, snap):
+        return snap.M  # M M^T = M^2 since M is symmetric
+
+
+class Khatib(Metric):
+    """N = M^{-1}: Khatib's dynamically consistent operational-space control."""
+
+    name = "khatib"
+
+    def matrix(self, snap):
+        return snap.Minv
+
+    def inv_times(self, snap, X):
+        return snap.M @ X
+
+    def inv_factor(self, snap):
+        return np.linalg.cholesky(snap.M)
+
+
+class MinTorque(Metric):
+    """N = I: the minimum squared-torque law."""
+
+    name = "min_torque"
+    needs_model = False
+
+    def matrix(self, snap):
+        return np.eye(len(snap.q))
+
+    def inv_times(self, snap, X):
+        return X
+
+    def inv_factor(self, snap):
+        return np.eye(len(snap.q))
+
+
+class Custom(Metric):
+    """A user metric: a constant SPD matrix or a callable ``snapshot -> SPD matrix``."""
+
+    def __init__(self, N: np.ndarray | Callable) -> None:
+        self._fn = N if callable(N) else None
+        self._const = None if callable(N) else _spd(N, None)
+        self.needs_model = callable(N)
+        self._cache_key = None
+
+    def _chol(self, snap):
+        if self._const is not None:
+            if self._cache_key is None:
+                self._cache_key = scipy.linalg.cho_factor(self._const, lower=True)
+            return self._const, self._cache_key
+        N = _spd(self._fn(snap), len(snap.q))
+        return N, scipy.linalg.cho_factor(N, lower=True)
+
+    def matrix(self, snap):
+        return self._chol(snap)[0]
+
+    def inv_times(self, snap, X):
+        return scipy.linalg.cho_solve(self._chol(snap)[1], X)
+
+    def inv_factor(self, snap):
+        # N = C C^T  =>  N^{-1} = C^{-T} C^{-1}, so L = C^{-T} satisfies L L^T = N^{-1}
+        c, lower = self._chol(snap)[1]
+        C = np.tril(c) if lower else np.triu(c).T
+        return scipy.linalg.solve_triangular(C, np.eye(len(C)), lower=True).T
+
+
+def _spd(N, n) -> np.ndarray:
+    N = np.asarray(N, dtype=float)
+    if N.ndim != 2 or N.shape[0] != N.shape[1] or (n is not None and N.shape[0] != n):
+        want = f"({n}, {n})" if n is not None else "(n, n)"
+        raise InvalidValueError(f"metric N: expected a square matrix of shape {want}, got {N.shape}")
+    N = as_array(N, N.shape, "metric N")
+    if not np.allclose(N, N.T, rtol=1e-10, atol=1e-12 * max(1.0, np.abs(N).max())):
+        raise InvalidValueError("metric N: expected a symmetric matrix")
+    if np.linalg.eigvalsh(N).min() <= 0:
+        raise InvalidValueError("metric N: expected a positive-definite matrix")
+    return N
+
+
+NAMED = {cls.name: cls for cls in (ResolvedAcceleration, Khatib, MinTorque)}
+
+
+def get_metric(metric) -> Metric:
+    """A :class:`Metric` from a name (``"khatib"``, ``"resolved_acceleration"``,
+    ``"min_torque"``), an SPD matrix, a callable ``snapshot -> matrix``, or a Metric."""
+    if isinstance(metric, Metric):
+        return metric
+    if isinstance(metric, str):
+        if metric not in NAMED:
+            raise UnknownNameError("metric", metric, NAMED)
+        return NAMED[metric]()
+    return Custom(metric)

@@ -1,0 +1,41 @@
+"""Null-space preferences ``u1`` (algorithms.md section 2.3): posture control.
+
+Both pull the arm toward ``q_rest`` with joint gains ``kp`` [1/s^2 or N m/rad] and ``kd``
+[1/s or N m s/rad]; per-joint arrays are accepted (the Panda's light wrist needs smaller
+damping under Euler at 1 ms: ``K_D dt / m > 2`` is unstable, spec section 11).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from robots.checks import as_vector
+
+
+class _Posture:
+    def __init__(self, q_rest, kp=25.0, kd=10.0) -> None:
+        self.q_rest = as_vector(q_rest, len(np.atleast_1d(q_rest)), "q_rest")
+        n = len(self.q_rest)
+        self.kp = as_vector(np.broadcast_to(np.asarray(kp, float), (n,)), n, "kp")
+        self.kd = as_vector(np.broadcast_to(np.asarray(kd, float), (n,)), n, "kd")
+
+    def acceleration(self, q, v) -> np.ndarray:
+        """``qdd0 = -kp (q - q_rest) - kd v`` [rad/s^2]."""
+        return -self.kp * (q - self.q_rest) - self.kd * v
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(q_rest={self.q_rest.tolist()}, kp={self.kp.tolist()}, kd={self.kd.tolist()})"
+
+
+class ModelFreePosture(_Posture):
+    """``u1 = -kp (q - q_rest) - kd v`` [N m]; needs no model (the learners' prior)."""
+
+    def __call__(self, snap) -> np.ndarray:
+        return self.acceleration(snap.q, snap.v)
+
+
+class ModelBasedPosture(_Posture):
+    """``u1 = M qdd0 + h`` with ``qdd0 = -kp (q - q_rest) - kd v``: a computed-torque posture."""
+
+    def __call__(self, snap) -> np.ndarray:
+        return snap.M @ self.acceleration(snap.q, snap.v) + snap.h

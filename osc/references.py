@@ -1,0 +1,163 @@
+r"""Task-space references and the reference acceleration (algorithms.md section 2.5).
+
+A reference gives the desired task position, velocity and acceleration at time ``t`` [s]:
+``ref.at(t) -> Target(x, xd, xdd)`` in [m], [m/s], [m/s^2]. The PD law
+
+.. math:: \ddot x_{ref} = \ddot x_d + K_d(\dot x_d - \dot x) + K_p(x_d - x)
+
+turns it into the desired task acceleration (Udwadia's stabilised constraint for ``h = x - x_d``).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from robots.checks import as_vector
+from robots.errors import InvalidValueError, UnknownNameError
+
+
+class Target(NamedTuple):
+    """Desired task position [m], velocity [m/s] and acceleration [m/s^2], each shape (m,)."""
+
+    x: np.ndarray
+    xd: np.ndarray
+    xdd: np.ndarray
+
+
+class Gains(NamedTuple):
+    """Task PD gains: ``kp`` [1/s^2], ``kd`` [1/s]."""
+
+    kp: float
+    kd: float
+
+    @classmethod
+    def from_natural(cls, omega_n: float, zeta: float = 1.0) -> Gains:
+        """``kp = omega_n^2``, ``kd = 2 zeta omega_n`` from ``omega_n`` [rad/s] and ``zeta`` [-]."""
+        if not (np.isfinite(omega_n) and omega_n > 0 and np.isfinite(zeta) and zeta >= 0):
+            raise InvalidValueError(f"gains: expected omega_n > 0 rad/s and zeta >= 0, got {omega_n}, {zeta}")
+        return cls(omega_n**2, 2.0 * zeta * omega_n)
+
+
+DEFAULT_GAINS = Gains(100.0, 20.0)
+"""omega_n = 10 rad/s, zeta = 1 (spec section 5.2)."""
+
+
+def reference_acceleration(target: Target, x, xd, gains: Gains = DEFAULT_GAINS) -> np.ndarray:
+    """``xdd_ref = xdd_d + kd (xd_d - xd) + kp (x_d - x)`` [m/s^2], shape (m,)."""
+    return target.xdd + gains.kd * (target.xd - xd) + gains.kp * (target.x - x)
+
+
+class Reference:
+    """Base class: ``at(t) -> Target``; ``period`` [s] (``inf`` when not periodic)."""
+
+    period = float("inf")
+
+    def at(self, t: float) -> Target:
+        raise NotImplementedError
+
+
+class _Planar(Reference):
+    """A curve ``c + a f1(t) e1 + b f2(t) e2`` in the plane spanned by unit vectors e1, e2."""
+
+    def __init__(self, center, a: float, b: float, period: float, e1=None, e2=None) -> None:
+        self.center = as_vector(center, len(np.atleast_1d(center)), "center")
+        m = len(self.center)
+        if m < 2:
+            raise InvalidValueError(f"center: expected at least 2 coordinates, got {m}")
+        if not (np.isfinite(period) and period > 0):
+            raise InvalidValueError(f"period: expected a finite value > 0 s, got {period}")
+        self.e1 = np.eye(m)[0] if e1 is None else as_vector(e1, m, "e1")
+        self.e2 = np.eye(m)[1] if e2 is None else as_vector(e2, m, "e2")
+        self.a, self.b, self.period = float(a), float(b), float(period)
+        self.omega = 2.0 * np.pi / self.period
+
+
+class FigureEight(_Planar):
+    """Figure-eight ``x_d = c + a sin(w t) e1 + b sin(2 w t) e2``, ``w = 2 pi / period``."""
+
+    def at(self, t: float) -> Target:
+        w, s1, c1 = self.omega, np.sin(self.omega * t), np.cos(self.omega * t)
+        s2, c2 = np.sin(2 * w * t), np.cos(2 * w * t)
+        x = self.center + self.a * s1 * self.e1 + self.b * s2 * self.e2
+        xd = self.a * w * c1 * self.e1 + 2 * self.b * w * c2 * self.e2
+        xdd = -self.a * w**2 * s1 * self.e1 - 4 * self.b * w**2 * s2 * self.e2
+        return Target(x, xd, xdd)
+
+
+class Circle(_Planar):
+    """Ellipse ``x_d = c + a sin(w t) e1 + b (cos(w t) - 1) e2`` (starts at c, radius a = b)."""
+
+    def at(self, t: float) -> Target:
+        w, s, c = self.omega, np.sin(self.omega * t), np.cos(self.omega * t)
+        x = self.center + self.a * s * self.e1 + self.b * (c - 1.0) * self.e2
+        xd = self.a * w * c * self.e1 - self.b * w * s * self.e2
+        xdd = -self.a * w**2 * s * self.e1 - self.b * w**2 * c * self.e2
+        return Target(x, xd, xdd)
+
+
+class MinimumJerk(Reference):
+    """Minimum-jerk point-to-point move from ``start`` to ``goal`` in ``duration`` [s]
+    (Flash & Hogan 1985: ``s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5``), then holds ``goal``."""
+
+    def __init__(self, start, goal, duration: float) -> None:
+        self.start = as_vector(start, len(np.atleast_1d(start)), "start")
+        self.goal = as_vector(goal, len(self.start), "goal")
+        if not (np.isfinite(duration) and duration > 0):
+            raise InvalidValueError(f"duration: expected a finite value > 0 s, got {duration}")
+        self.duration = float(duration)
+
+    def at(self, t: float) -> Target:
+        T, d = self.duration, self.goal - self.start
+        tau = min(max(t / T, 0.0), 1.0)
+        s = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+        sd = (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / T
+        sdd = (60 * tau - 180 * tau**2 + 120 * tau**3) / T**2
+        if not 0.0 < t < T:  # at rest before the start and after the end
+            sd = sdd = 0.0
+        return Target(self.start + s * d, sd * d, sdd * d)
+
+
+class Constant(Reference):
+    """A fixed target ``x`` [m] (set-point regulation)."""
+
+    def __init__(self, x) -> None:
+        self.x = as_vector(x, len(np.atleast_1d(x)), "x")
+
+    def at(self, t: float) -> Target:
+        z = np.zeros_like(self.x)
+        return Target(self.x.copy(), z, z.copy())
+
+
+TRAJECTORIES = ("figure8", "circle", "point", "constant")
+
+
+def default_reference(robot, kind: str = "figure8", period: float = 4.0) -> Reference:
+    """Each robot's default reference, inside its workspace and away from singularities.
+
+    planar3: figure-eight centred at (1.5, 1.0) m, a = 0.4 m, b = 0.2 m (spec section 5.2).
+    panda: in the vertical y-z plane through the tool point at ``q_home`` (0.307, 0, 0.487) m,
+    amplitudes 0.15 m (y) and 0.08 m (z, double frequency) (spec section 11).
+    ``circle`` uses the first amplitude as radius; ``point`` is a minimum-jerk move over
+    ``period / 2`` to ``center + a e1``; ``constant`` holds the centre.
+    """
+    if kind not in TRAJECTORIES:
+        raise UnknownNameError("trajectory", kind, TRAJECTORIES)
+    if robot.name == "planar3":
+        center, a, b, e1, e2 = np.array([1.5, 1.0]), 0.4, 0.2, None, None
+    else:
+        center = robot.kinematics(robot.q_home).x.copy()
+        a, b = 0.15, 0.08
+        m = len(center)
+        e1, e2 = (np.eye(m)[1], np.eye(m)[2]) if m >= 3 else (None, None)
+        if robot.name != "panda":
+            a, b = 0.05, 0.03  # a user's arm: a small curve around its home position
+    if kind == "figure8":
+        return FigureEight(center, a, b, period, e1, e2)
+    if kind == "circle":
+        return Circle(center, a, a, period, e1, e2)
+    e1v = np.eye(len(center))[0] if e1 is None else e1
+    if kind == "point":
+        return MinimumJerk(center, center + a * e1v, period / 2)
+    return Constant(center)

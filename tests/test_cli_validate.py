@@ -2,6 +2,8 @@
 
 import json
 
+import pytest
+
 from opspace.cli import main
 
 
@@ -16,8 +18,7 @@ def test_validate_json_reports_agreement(capsys):
 
 
 def test_unknown_robot_is_a_usage_error(capsys):
-    try:
+    with pytest.raises(SystemExit) as exc:  # argparse: exit 2 with the valid choices
         main(["validate", "--robot", "nope"])
-    except SystemExit as exc:  # argparse: exit 2 with the valid choices
-        assert exc.code == 2
+    assert exc.value.code == 2
     assert "planar3" in capsys.readouterr().err

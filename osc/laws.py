@@ -71,15 +71,21 @@ def task_terms(snap, xdd_ref, A=None, Adot_v=None):
     return At, xdd_ref - Adot_v + At @ snap.h
 
 
-def solve_constrained(At, bt, W, u1, eps: float = EPS_SIGMA, lambda_max: float = LAMBDA_MAX) -> Command:
+def solve_constrained(
+    At, bt, W, u1, eps: float = EPS_SIGMA, lambda_max: float = LAMBDA_MAX, lam2: float | None = None
+) -> Command:
     """``u = u1 + W (G + lambda^2 I)^{-1} (b~ - A~ u1)`` with ``G = A~ W``, and diagnostics.
 
-    ``W = N^{-1} A~^T`` (n, m). Shared by every member of the point-wise optimal family.
+    ``W = N^{-1} A~^T`` (n, m). Shared by every member of the point-wise optimal family and by
+    the resolved-velocity laws (:mod:`osc.velocity`), where ``A~ = J``, ``b~ = xd_ref`` and
+    ``W = W_v^{-1} J^T``. ``lambda^2`` is the variable damping of ``sigma_min`` (``eps``,
+    ``lambda_max``) unless ``lam2`` fixes it.
     """
     G = At @ W
     evals, V = np.linalg.eigh(G)
     sigma_min = float(np.sqrt(max(evals[0], 0.0)))
-    lam2 = variable_damping(sigma_min, eps, lambda_max)
+    if lam2 is None:
+        lam2 = variable_damping(sigma_min, eps, lambda_max)
     Vinv = V / (evals + lam2)  # columns scaled: (G + lam2 I)^{-1} = Vinv @ V.T
     Au1 = At @ u1
     y_task = Vinv @ (V.T @ bt)

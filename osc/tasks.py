@@ -1,0 +1,182 @@
+r"""Tasks: what the controller tracks, as coordinates, an error, a Jacobian and ``Jdot v``.
+
+A task reads everything from a :class:`robots.Snapshot` (one Pinocchio pass; nothing is
+recomputed) and hands the laws the pair ``(A, Adot_v)`` of the acceleration constraint
+``A qdd = xdd_ref - Adot_v`` (algorithms.md section 1). All quantities of the task point are
+LOCAL_WORLD_ALIGNED: origin at the task point, axes of the world, 6-D ones stacked
+``[linear; angular]``.
+
+==================  ====  ==============================================================
+task                m     coordinates
+==================  ====  ==============================================================
+``PlanarPosition``  2     ``(x, y)`` of the task point [m] (planar3 moves in the x-y plane)
+``Position``        3     ``(x, y, z)`` of the task point [m]
+``Pose``            6     position [m] and orientation; error ``[p_d - p; log(R_d R^T)]``
+==================  ====  ==============================================================
+
+Orientation error (DESIGN.md conventions; algorithms.md section 2.5):
+
+.. math::
+
+    e_o = \log(R_d R^T)^\vee \in \mathbb{R}^3
+
+the rotation vector, in **world axes**, of the rotation that carries the current frame ``R``
+(world_R_task) onto the desired one ``R_d``: ``exp(e_o) R = R_d``. Its norm is the angle
+between the frames, in [0, pi]; at exactly pi the axis sign is arbitrary (both are valid logs),
+and :func:`pinocchio.log3` stays accurate to round-off up to and at pi. The reference
+acceleration of the angular rows is ``alpha_d + kd (omega_d - omega) + kp e_o`` with ``omega``
+the world angular velocity (rows 3..5 of ``J6 v``): the usual small-error linearisation
+``d e_o/dt ~ omega_d - omega``, exact at ``e_o = 0`` and stable at any angle (the feedback
+term always points along the shortest rotation).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from robots.checks import as_vector
+from robots.errors import InvalidValueError, UnknownNameError
+
+from .references import DEFAULT_GAINS, Gains, Target, reference_acceleration
+
+
+class Task:
+    """Base class of a task of dimension ``dim`` on the robot's task point.
+
+    Subclasses set ``rows`` (rows of the 6-D LOCAL_WORLD_ALIGNED quantities) and may
+    override :meth:`error` and :meth:`coordinates`; :meth:`jacobian` and :meth:`jdot_v`
+    take those rows of the snapshot's ``J6`` and ``Jdot_v6``.
+    """
+
+    name = "task"
+    rows: tuple[int, ...] = ()
+
+    def __init__(self) -> None:
+        rows = self.rows
+        contiguous = rows == tuple(range(rows[0], rows[0] + len(rows)))
+        # a slice keeps J6[rows] a view (no copy on the 1 kHz path)
+        self._index = slice(rows[0], rows[-1] + 1) if contiguous else list(rows)
+
+    @property
+    def dim(self) -> int:
+        """Task dimension m."""
+        return len(self.rows)
+
+    def coordinates(self, snap) -> np.ndarray:
+        """Task coordinates at ``snap``, shape (m,) ([m] for positions)."""
+        return snap.pos[self._index]
+
+    def error(self, snap, x_d) -> np.ndarray:
+        """Task error ``x_d - x``, shape (m,), for desired coordinates ``x_d``, shape (m,)."""
+        return x_d - self.coordinates(snap)
+
+    def jacobian(self, snap) -> np.ndarray:
+        """Task Jacobian ``A`` (LOCAL_WORLD_ALIGNED rows of ``J6``), shape (m, n)."""
+        return snap.J6[self._index]
+
+    def jdot_v(self, snap) -> np.ndarray:
+        """``Adot v`` [m/s^2 or rad/s^2] (rows of the classical acceleration), shape (m,)."""
+        return snap.Jdot_v6[self._index]
+
+    def velocity(self, snap) -> np.ndarray:
+        """Task velocity ``A v`` [m/s or rad/s], shape (m,)."""
+        return self.jacobian(snap) @ snap.v
+
+    def reference_acceleration(self, snap, target: Target, gains: Gains = DEFAULT_GAINS) -> np.ndarray:
+        """``xdd_ref = xdd_d + kd (xd_d - A v) + kp error(x_d)`` [m/s^2, rad/s^2], shape (m,)."""
+        m = self.dim
+        x_d = as_vector(target.x, m, "target.x")
+        # reference_acceleration adds kp (x_d - x); pass x = x_d - error so it adds kp * error
+        return reference_acceleration(target, x_d - self.error(snap, x_d), self.velocity(snap), gains)
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}()"
+
+
+class PlanarPosition(Task):
+    """Position of the task point in the world x-y plane (planar3's task), m = 2 [m]."""
+
+    name = "planar_position"
+    rows = (0, 1)
+
+
+class Position(Task):
+    """3-D position of the task point in the world, m = 3 [m]."""
+
+    name = "position"
+    rows = (0, 1, 2)
+
+
+class Pose(Task):
+    r"""6-D pose: position [m] and orientation of the task frame, m = 6.
+
+    Coordinates ``[p; log(R)]`` (rotation vector of world_R_task, world axes). The desired
+    coordinates ``x_d`` hold ``[p_d; r_d]`` with ``R_d = exp(r_d)``; the desired velocity
+    and acceleration of a :class:`~osc.references.Target` hold ``[v_d; omega_d]`` [m/s, rad/s]
+    and ``[a_d; alpha_d]``, angular parts in world axes. Error (module docstring):
+    ``[p_d - p; log(R_d R^T)]``.
+    """
+
+    name = "pose"
+    rows = (0, 1, 2, 3, 4, 5)
+
+    def coordinates(self, snap) -> np.ndarray:
+        return np.concatenate([snap.pos, pin.log3(snap.R)])
+
+    def error(self, snap, x_d) -> np.ndarray:
+        return np.concatenate([x_d[:3] - snap.pos, orientation_error(pin.exp3(x_d[3:]), snap.R)])
+
+
+def orientation_error(R_d, R) -> np.ndarray:
+    r"""``log(R_d R^T)`` [rad], shape (3,): world-axes rotation vector taking ``R`` onto ``R_d``.
+
+    Args:
+        R_d: desired orientation world_R_desired, shape (3, 3), a rotation matrix.
+        R: current orientation world_R_task, shape (3, 3).
+
+    Exact (to round-off) for angles up to and including pi (see the module docstring).
+    """
+    return pin.log3(R_d @ R.T)
+
+
+class PoseTarget:
+    """A 6-D :class:`Pose` reference: a 3-D position reference and a fixed orientation ``R_d``.
+
+    Args:
+        position: a :class:`~osc.references.Reference` of 3-D positions [m].
+        R_d: desired orientation world_R_desired, shape (3, 3) (a rotation matrix).
+    """
+
+    def __init__(self, position, R_d) -> None:
+        R_d = np.asarray(R_d, dtype=float)
+        if R_d.shape != (3, 3) or not np.allclose(R_d @ R_d.T, np.eye(3), atol=1e-9) or np.linalg.det(R_d) <= 0:
+            raise InvalidValueError(f"R_d: expected a 3 x 3 rotation matrix, got shape {R_d.shape}")
+        self.position, self.R_d = position, R_d.copy()
+        self._r_d = pin.log3(self.R_d)
+        self.period = getattr(position, "period", float("inf"))
+
+    def at(self, t: float) -> Target:
+        p = self.position.at(t)
+        z = np.zeros(3)
+        return Target(np.concatenate([p.x, self._r_d]), np.concatenate([p.xd, z]), np.concatenate([p.xdd, z]))
+
+
+TASKS = {cls.name: cls for cls in (PlanarPosition, Position, Pose)}
+
+
+def get_task(task) -> Task:
+    """A :class:`Task` from a name (``"planar_position"``, ``"position"``, ``"pose"``) or a Task."""
+    if isinstance(task, Task):
+        return task
+    if isinstance(task, str) and task in TASKS:
+        return TASKS[task]()
+    raise UnknownNameError("task", task, TASKS)
+
+
+def default_task(robot) -> Task:
+    """The task matching ``robot.task_rows``: planar3 -> PlanarPosition, panda -> Position."""
+    for cls in TASKS.values():
+        if cls.rows == robot.task_rows:
+            return cls()
+    raise InvalidValueError(f"{robot.name}: no task class has rows {robot.task_rows}; valid: {list(TASKS)}")

@@ -1,0 +1,246 @@
+r"""Resolved-velocity (resolved motion rate) control (algorithms.md section 3).
+
+The kinematic laws map a desired task velocity ``xd_ref`` [m/s] to joint velocities ``qd``
+[rad/s]. All are one point-wise optimal problem (spec section 3, "point-wise optimal form"):
+
+.. math::
+
+    \min_{\dot q}\ (\dot q - \dot q_0)^T W (\dot q - \dot q_0)
+    \quad\text{s.t.}\quad J \dot q = \dot x_{ref}
+    \ \Rightarrow\
+    \dot q = \dot q_0 + W^{-1} J^T (J W^{-1} J^T)^{-1} (\dot x_{ref} - J \dot q_0)
+
+* ``W = I`` is Liegeois' (1977) gradient projection ``J^+ xd_ref + (I - J^+ J) qd0`` (Whitney
+  1969 for ``qd0 = 0``), ``W = M`` the inertia-weighted (dynamically consistent) inverse.
+* Damped least squares (Nakamura & Hanafusa 1986; Wampler 1986) replaces
+  ``(J W^-1 J^T)^{-1}`` by ``(J W^-1 J^T + lambda^2 I)^{-1}``: the minimiser of
+  ``||J qd - xd_ref||^2 + lambda^2 ||qd - qd0||_W^2``. With variable damping
+  ``lambda^2 = lambda_max^2 (1 - (sigma_min/eps)^2)`` for ``sigma_min < eps`` (else 0) it is
+  exact away from singularities and bounded near them: ``||W^{1/2}(qd - qd0)|| <=
+  ||xd_ref - J qd0|| / (2 lambda)``.
+
+The same root-free solver as the torque laws (:func:`osc.laws.solve_constrained`): one
+``eigh`` of the m x m matrix ``J W^-1 J^T``, no ``pinv``, no square root.
+
+On a torque-controlled robot (spec section 3, "velocity-based" operational-space control of
+Nakanishi et al. 2008) :class:`ResolvedVelocityController` integrates the law kinematically
+(``q_d <- q_d + qd_d dt``, closed-loop on the task error of ``q_d``), differences ``qd_d`` for
+``qdd_d`` and servoes the arm with computed torque
+``u = M (qdd_d + K_D (qd_d - qd) + K_P (q_d - q)) + h``.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from robots.checks import as_vector
+from robots.errors import InvalidValueError, UnknownNameError
+
+from .laws import solve_constrained
+from .metrics import Metric, MinTorque, get_metric
+from .references import Reference
+from .tasks import get_task
+
+EPS_RATE = 0.05
+"""Damping starts when sigma_min(J W^{-1/2}) falls below this [m/rad for W = I]."""
+LAMBDA_MAX_RATE = 0.1
+"""Largest DLS damping lambda [same units as sigma_min]."""
+
+
+class RateCommand(NamedTuple):
+    """A joint-velocity command and its diagnostics.
+
+    Attributes:
+        qd: joint velocities [rad/s], shape (n,).
+        residual: ``||J qd - xd_ref||`` [m/s]; round-off unless damped.
+        sigma_min: smallest singular value of ``J W^{-1/2}`` [m/rad for W = I].
+        damping: the damping ``lambda^2`` applied.
+        leakage: ``||J qd_ns||`` [m/s], task velocity caused by the null-space term.
+    """
+
+    qd: np.ndarray
+    residual: float
+    sigma_min: float
+    damping: float
+    leakage: float
+
+
+class Inertia(Metric):
+    """W = M: the inertia-weighted (dynamically consistent) resolved-velocity law."""
+
+    name = "inertia"
+
+    def matrix(self, snap):
+        return snap.M
+
+    def inv_times(self, snap, X):
+        return snap.Minv @ X
+
+    def inv_factor(self, snap):
+        return np.linalg.cholesky(snap.Minv)
+
+
+WEIGHTS = {"identity": MinTorque, "inertia": Inertia}
+"""Named velocity weights W (``"identity"``: W = I; ``"inertia"``: W = M)."""
+
+
+def get_weight(weight) -> Metric:
+    """A weight W from a name in :data:`WEIGHTS`, an SPD matrix, a callable or a Metric."""
+    if isinstance(weight, str) and weight in WEIGHTS:
+        return WEIGHTS[weight]()
+    if isinstance(weight, str):
+        raise UnknownNameError("velocity weight", weight, WEIGHTS)
+    return get_metric(weight)
+
+
+def weighted_rate(
+    J,
+    xd_ref,
+    Winv_JT,
+    qd0=None,
+    damping=None,
+    eps: float = EPS_RATE,
+    lambda_max: float = LAMBDA_MAX_RATE,
+) -> RateCommand:
+    r"""``qd = qd0 + W^-1 J^T (J W^-1 J^T + lambda^2 I)^{-1} (xd_ref - J qd0)`` (module docstring).
+
+    Args:
+        J: task Jacobian, shape (m, n).
+        xd_ref: desired task velocity [m/s], shape (m,).
+        Winv_JT: ``W^{-1} J^T``, shape (n, m).
+        qd0: null-space preference [rad/s], shape (n,); zero if omitted.
+        damping: None for variable damping (``eps``, ``lambda_max``), or a fixed ``lambda`` >= 0.
+    """
+    n = J.shape[1]
+    qd0 = np.zeros(n) if qd0 is None else as_vector(qd0, n, "qd0")
+    xd_ref = as_vector(xd_ref, J.shape[0], "xd_ref")
+    lam2 = None
+    if damping is not None:
+        if not (np.isfinite(damping) and damping >= 0):
+            raise InvalidValueError(f"damping: expected a fixed lambda >= 0 or None (variable), got {damping}")
+        lam2 = float(damping) ** 2
+    return RateCommand(*solve_constrained(J, xd_ref, Winv_JT, qd0, eps, lambda_max, lam2))
+
+
+def pseudoinverse_rate(J, xd_ref, qd0=None, damping=None) -> RateCommand:
+    r"""Liegeois' law ``qd = J^+ xd_ref + (I - J^+ J) qd0`` [rad/s] (W = I), root-free.
+
+    Equal to the pseudo-inverse form for J of full row rank (spec check 11); ``damping`` as
+    in :func:`weighted_rate`.
+    """
+    J = np.asarray(J, dtype=float)
+    return weighted_rate(J, xd_ref, J.T, qd0, damping)
+
+
+def damped_least_squares(J, xd_ref, lam: float, qd0=None) -> RateCommand:
+    r"""``qd = qd0 + J^T (J J^T + lam^2 I)^{-1} (xd_ref - J qd0)`` [rad/s] with fixed ``lam`` >= 0
+    (Nakamura & Hanafusa 1986; Wampler 1986). ``lam = 0`` is :func:`pseudoinverse_rate`."""
+    J = np.asarray(J, dtype=float)
+    return weighted_rate(J, xd_ref, J.T, qd0, damping=lam)
+
+
+def resolved_velocity(snap, xd_ref, weight="identity", qd0=None, A=None, damping=None) -> RateCommand:
+    """The W-weighted resolved-velocity law at a snapshot.
+
+    Args:
+        snap: :class:`robots.Snapshot` (its ``M``, ``Minv`` serve the ``"inertia"`` weight).
+        xd_ref: desired task velocity [m/s], shape (m,).
+        weight: ``"identity"`` (W = I), ``"inertia"`` (W = M), an SPD matrix (n, n), a callable
+            ``snap -> W`` or a :class:`~osc.metrics.Metric` (its ``inv_times`` gives ``W^-1 X``).
+        qd0: null-space preference [rad/s], shape (n,).
+        A: another task's Jacobian (m, n); default the snapshot's ``J``.
+        damping: None (variable damping) or a fixed lambda.
+    """
+    J = snap.J if A is None else A
+    return weighted_rate(J, xd_ref, get_weight(weight).inv_times(snap, J.T), qd0, damping)
+
+
+class ResolvedVelocityController:
+    r"""Resolved-velocity control on a torque-controlled arm (spec section 3).
+
+    Each call, at time ``t`` with measured ``(q, qd)``:
+
+    1. kinematics at the integrated ``q_d``: ``xd_ref = xd_d + k (x_d - x(q_d))``;
+    2. ``qd_d`` from :func:`resolved_velocity` with ``qd0 = -k0 (q_d - q_rest)`` (Liegeois'
+       gradient of ``H = k0/2 ||q - q_rest||^2``);
+    3. ``qdd_d = (qd_d - qd_d_prev) / dt`` (zero on the first step);
+    4. ``u = M(q) (qdd_d + K_D (qd_d - qd) + K_P (q_d - q)) + h(q, qd)``;
+    5. ``q_d <- q_d + qd_d dt``.
+
+    ``q_d`` starts at the first measured ``q``; :meth:`reset` (or a call with a smaller ``t``)
+    restarts it. ``last`` holds the :class:`RateCommand`, ``last_u`` the torque.
+
+    Args:
+        robot: :class:`robots.Robot`.
+        reference: :class:`~osc.references.Reference` in the task's coordinates.
+        weight: see :func:`resolved_velocity`.
+        k: task feedback gain [1/s].
+        k0: null-space posture gain [1/s]; ``q_rest`` defaults to ``robot.q_home`` [rad].
+        servo_kp, servo_kd: joint servo gains [1/s^2], [1/s] (spec section 11: 400, 40).
+        dt: control period [s] (the integration step of ``q_d``).
+        task: a :class:`~osc.tasks.Task` or name; default the robot's default task.
+        damping: None (variable damping) or a fixed lambda.
+    """
+
+    def __init__(
+        self,
+        robot,
+        reference: Reference,
+        weight="identity",
+        k: float = 50.0,
+        k0: float = 2.0,
+        q_rest=None,
+        servo_kp: float = 400.0,
+        servo_kd: float = 40.0,
+        dt: float = 1e-3,
+        task=None,
+        damping=None,
+    ) -> None:
+        for label, val in (("k", k), ("k0", k0), ("servo_kp", servo_kp), ("servo_kd", servo_kd), ("dt", dt)):
+            if not (np.isfinite(val) and val >= 0) or (label == "dt" and val == 0):
+                raise InvalidValueError(f"{label}: expected a finite value >= 0 (dt > 0), got {val}")
+        self.robot, self.reference = robot, reference
+        self.weight = get_weight(weight)
+        self.k, self.k0, self.servo_kp, self.servo_kd, self.dt = k, k0, servo_kp, servo_kd, dt
+        self.q_rest = robot.q_home.copy() if q_rest is None else as_vector(q_rest, robot.nv, "q_rest")
+        self.task = None if task is None else get_task(task)
+        self.damping = damping
+        self.last = None
+        self.last_u = None
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget ``q_d``: the next call starts the integration at the measured ``q``."""
+        self.q_d = None
+        self._qd_prev = None
+        self._t_prev = -np.inf
+
+    def rate(self, t: float, kin) -> RateCommand:
+        """The resolved-velocity command at time ``t`` and the snapshot ``kin`` of ``q_d``."""
+        target = self.reference.at(t)
+        task = self.task
+        if task is None:
+            A, err = kin.J, target.x - kin.x
+        else:
+            A, err = task.jacobian(kin), task.error(kin, as_vector(target.x, task.dim, "target.x"))
+        qd0 = -self.k0 * (kin.q - self.q_rest)
+        return weighted_rate(A, target.xd + self.k * err, self.weight.inv_times(kin, A.T), qd0, self.damping)
+
+    def __call__(self, t: float, q, v) -> np.ndarray:
+        robot = self.robot
+        snap = robot.kinematics(q, v)
+        if self.q_d is None or t <= self._t_prev:
+            self.reset()
+            self.q_d = snap.q.copy()
+        kin = robot.kinematics(self.q_d)
+        cmd = self.rate(t, kin)
+        qd_d = cmd.qd
+        qdd_d = np.zeros_like(qd_d) if self._qd_prev is None else (qd_d - self._qd_prev) / self.dt
+        a = qdd_d + self.servo_kd * (qd_d - snap.v) + self.servo_kp * (self.q_d - snap.q)
+        u = snap.M @ a + snap.h
+        self.q_d = self.q_d + qd_d * self.dt
+        self._qd_prev, self._t_prev = qd_d, t
+        self.last, self.last_u = cmd, u
+        return u

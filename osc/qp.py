@@ -1,0 +1,489 @@
+r"""QP operational-space control with torque, joint-position and joint-velocity limits
+(algorithms.md section 2.6, check 8).
+
+The point-wise optimal problem of :mod:`osc.laws` with the limits inside it:
+
+.. math::
+
+    \min_u\ (u - u_1)^T N (u - u_1)\quad\text{s.t.}\quad
+    \tilde A u = \tilde b,\quad u_{lo} \le u \le u_{hi},\quad
+    a_{lo} \le M^{-1}(u - h) \le a_{hi}
+
+with ``A~ = J M^{-1}`` and ``b~ = xdd_ref - Jdot v + J M^{-1} h`` from :func:`osc.laws.task_terms`
+and N from :mod:`osc.metrics`. Without an active bound the minimiser is the analytic law (2.3),
+so this law *is* the analytic law until a limit binds.
+
+Joint limits as acceleration bounds (:func:`joint_acceleration_bounds`)
+----------------------------------------------------------------------
+
+The plant integrates semi-implicit Euler over a step ``T`` [s] (MuJoCo's default, and what the
+control period ``dt`` amounts to): ``v' = v + a T``, ``q' = q + v' T``. A state is *viable* for
+the upper position limit when the joint can still stop before it with the deceleration
+``D`` [rad/s^2] that is available: ``v' <= 0`` or ``v'^2 <= 2 D (q_max - q')``. Substituting
+``q' = q + v' T`` and solving the quadratic in ``v'`` gives the largest viable next velocity
+
+.. math::
+
+    v'_{max} = -D T + \sqrt{(D T)^2 + 2 D d},\qquad d = \max(q_{max} - q, 0)\ \text{[rad]}
+
+hence the bound ``a <= (v'_max - v) / T``. It is linear in ``a`` and exact for the Euler step,
+so ``q' <= q_max`` follows (``v'_max T <= d``). With the speed limit ``a <= (v_max - v) / T``.
+The lower side is symmetric. It *cannot demand an impossible stop*: if the current state is
+viable (``v^2 <= 2 D d``), then ``a = -D`` satisfies the bound; and if a disturbance left the
+state non-viable, the bound is clamped to ``a_hi >= -D`` (brake as hard as possible, and no
+harder than ``D``). ``horizon_steps`` k > 1 uses ``T = k dt``, which brakes earlier and more
+gently (more conservative), at the price of exactness.
+
+``D`` per joint is what the torque box can deliver at the current state while the other joints
+keep zero acceleration: ``u = h + M e_i a`` must stay in the box, so
+``D_i = decel_fraction * min_j (u_lim_j - |h_j|) / |M_ji|`` (at least ``MIN_DECEL``). It is an
+estimate (several joints braking at once share the torque), hence the fraction.
+
+The acceleration bounds are linear in ``u`` through ``qdd = M^{-1}(u - h)``:
+``a_lo + M^{-1} h <= M^{-1} u <= a_hi + M^{-1} h``.
+
+Fallbacks (never silent, never NaN)
+-----------------------------------
+
+1. ``"hard"``: the problem above.
+2. ``"soft"``: if (1) is infeasible, the task becomes a weighted cost within all bounds,
+   ``min w ||A~ u - b~||^2 + (u - u1)^T N (u - u1)``, with ``w = soft_weight tr(N) / tr(A~ A~^T)``
+   (dimensionless ``soft_weight``; the ratio makes it independent of the metric's units).
+3. ``"soft_torque_only"``: if the joint-acceleration box and the torque box are inconsistent
+   (``D`` was over-estimated), (2) within the torque box only.
+4. ``"clipped"``: should a solver fail even then, the analytic law clipped to the torque box.
+
+The :class:`QPCommand` says which level ran (``fallback`` is True beyond level 1), the task
+residual, the active bounds and the solver status.
+
+Back ends
+---------
+
+``solver=None`` (default): one native OSQP problem kept alive across steps
+(:class:`PersistentOSQP`): set up once with a fixed sparsity pattern, then ``update`` of the
+matrix values and vectors, warm start, polishing on, ``algebra="builtin"``. ``solver="daqp"``,
+``"osqp"``, ...: ``qpsolvers.solve_problem`` with that solver, rebuilt at every call
+(:class:`QpsolversBackend`). Both solve the same data and agree within solver tolerance.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from typing import NamedTuple
+
+import numpy as np
+import scipy.sparse as spa
+
+from robots.checks import as_vector
+from robots.errors import InvalidValueError, UnknownNameError
+
+from .controllers import OperationalSpaceController
+from .laws import pointwise_optimal, task_terms
+from .metrics import get_metric
+from .references import DEFAULT_GAINS, Gains, Reference
+
+SOFT_WEIGHT = 1e4
+"""Relative weight of the task in the soft fallback (dimensionless, see module docstring)."""
+DECEL_FRACTION = 0.5
+"""Share of the single-joint deceleration estimate used as ``D`` (dimensionless)."""
+MIN_DECEL = 0.1
+"""Floor of ``D`` [rad/s^2], so that a joint with no torque to spare still gets a finite bound."""
+EPS = 1e-6
+"""Default absolute and relative tolerance of the persistent OSQP path (polishing then makes the
+solution exact to round-off whenever it identifies the active set)."""
+ACTIVE_TOL = 1e-7
+"""A bound is reported active within this relative distance of it."""
+
+_INF = 1e30
+"""OSQP's infinity (``OSQP_INFTY``): an unbounded row of the persistent problem."""
+
+HARD, SOFT, SOFT_TORQUE_ONLY, CLIPPED = "hard", "soft", "soft_torque_only", "clipped"
+LEVELS = (HARD, SOFT, SOFT_TORQUE_ONLY, CLIPPED)
+
+
+class SolverUnavailableError(UnknownNameError):
+    """A QP solver named for qpsolvers is not installed; the message gives the install command."""
+
+    def __init__(self, name: object, valid) -> None:
+        super().__init__("QP solver", name, valid)
+        self.args = (f"{self.args[0]}; install it with `pip install qpsolvers[{name}]`",)
+
+
+class QPLimits(NamedTuple):
+    """The bounds of the QP law.
+
+    Attributes:
+        u_lo, u_hi: torque bounds [N m], shape (n,).
+        q_min, q_max: joint position limits [rad], shape (n,).
+        v_max: joint speed limits [rad/s], shape (n,).
+        dt: control period [s] (the step the acceleration is held for).
+        horizon_steps: k >= 1; the acceleration bounds look ``T = k dt`` ahead.
+        decel_fraction: share of the deceleration estimate used as ``D`` (0, 1].
+    """
+
+    u_lo: np.ndarray
+    u_hi: np.ndarray
+    q_min: np.ndarray
+    q_max: np.ndarray
+    v_max: np.ndarray
+    dt: float = 1e-3
+    horizon_steps: int = 1
+    decel_fraction: float = DECEL_FRACTION
+
+    @classmethod
+    def from_robot(
+        cls,
+        robot,
+        torque_limit_scale: float = 1.0,
+        dt: float = 1e-3,
+        horizon_steps: int = 1,
+        decel_fraction: float = DECEL_FRACTION,
+    ) -> QPLimits:
+        """The robot's limits, torque limits scaled by ``torque_limit_scale`` (> 0, dimensionless)."""
+        for label, val in (("torque_limit_scale", torque_limit_scale), ("dt", dt)):
+            if not (np.isfinite(val) and val > 0):
+                raise InvalidValueError(f"{label}: expected a finite value > 0, got {val}")
+        if not (isinstance(horizon_steps, (int, np.integer)) and horizon_steps >= 1):
+            raise InvalidValueError(f"horizon_steps: expected an integer >= 1, got {horizon_steps!r}")
+        if not (np.isfinite(decel_fraction) and 0 < decel_fraction <= 1):
+            raise InvalidValueError(f"decel_fraction: expected 0 < value <= 1, got {decel_fraction}")
+        u = torque_limit_scale * np.asarray(robot.u_max, dtype=float)
+        return cls(-u, u.copy(), robot.q_min.copy(), robot.q_max.copy(), robot.v_max.copy(), float(dt),
+                   int(horizon_steps), float(decel_fraction))  # fmt: skip
+
+
+class QPCommand(NamedTuple):
+    """A QP motor command and its diagnostics.
+
+    Attributes:
+        u: joint torques [N m], shape (n,), always finite and within the torque bounds.
+        residual: task residual ``||A~ u - b~||`` [m/s^2] (solver tolerance at level "hard").
+        fallback: True when the hard task could not be met (level is not "hard").
+        level: ``"hard"``, ``"soft"``, ``"soft_torque_only"`` or ``"clipped"``.
+        active_torque: bool, shape (n,): torque bound active.
+        active_joint: bool, shape (n,): joint acceleration bound (position/velocity limit) active.
+        qdd: predicted joint acceleration ``M^{-1}(u - h)`` [rad/s^2], shape (n,).
+        status: solver status of the accepted solve (e.g. ``"solved"``).
+        iterations: solver iterations of the accepted solve (0 when not reported).
+        solve_time: wall time of all solves of this step [s].
+    """
+
+    u: np.ndarray
+    residual: float
+    fallback: bool
+    level: str
+    active_torque: np.ndarray
+    active_joint: np.ndarray
+    qdd: np.ndarray
+    status: str
+    iterations: int
+    solve_time: float
+
+
+def max_deceleration(snap, u_lim, fraction: float = DECEL_FRACTION) -> np.ndarray:
+    r"""Deceleration ``D`` [rad/s^2] per joint the torque box can deliver at ``snap``, shape (n,).
+
+    ``D_i = fraction * min_j (u_lim_j - |h_j|)_+ / |M_ji|`` with ``u_lim`` [N m], shape (n,),
+    the torque available both ways (``min(-u_lo, u_hi)``): the torque ``h + M e_i a`` (joint i
+    accelerates, the others do not) stays in the box. At least :data:`MIN_DECEL`.
+    """
+    spare = np.maximum(u_lim - np.abs(snap.h), 0.0)
+    with np.errstate(divide="ignore"):
+        per = spare[:, None] / np.abs(snap.M)
+    return np.maximum(fraction * per.min(axis=0), MIN_DECEL)
+
+
+def joint_acceleration_bounds(q, v, q_min, q_max, v_max, decel, T: float) -> tuple[np.ndarray, np.ndarray]:
+    r"""Viable joint-acceleration bounds ``(a_lo, a_hi)`` [rad/s^2], each shape (n,).
+
+    Args:
+        q, v: joint positions [rad] and velocities [rad/s], shape (n,).
+        q_min, q_max, v_max: limits [rad], [rad], [rad/s], shape (n,).
+        decel: available deceleration ``D`` [rad/s^2], shape (n,), > 0.
+        T: step [s] the acceleration is held for (semi-implicit Euler).
+
+    .. math::
+
+        a_{hi} = \max\Big(\min\big(\tfrac{-DT + \sqrt{(DT)^2 + 2D(q_{max}-q)_+} - v}{T},
+                 \tfrac{v_{max} - v}{T}\big),\ -D\Big)
+
+    and symmetrically ``a_lo``; derivation in the module docstring. ``a_lo <= a_hi`` always.
+    """
+    n = len(q)
+    # both sides at once on 2n-vectors [upper; lower] (each numpy call costs about 1 us)
+    D2 = np.concatenate((decel, decel))
+    DT = D2 * T
+    room = np.maximum(np.concatenate((q_max - q, q - q_min)), 0.0)
+    speed = np.minimum(np.sqrt(DT * DT + 2.0 * D2 * room) - DT, np.concatenate((v_max, v_max)))
+    w = np.maximum(speed - np.concatenate((v, -v)), -DT) / T
+    hi, lo = w[:n], -w[n:]
+    bad = lo > hi
+    if bad.any():  # both sides conflict only in a range narrower than one step's travel
+        mid = 0.5 * (lo + hi)
+        return np.where(bad, mid, lo), np.where(bad, mid, hi)
+    return lo, hi
+
+
+class QPData(NamedTuple):
+    """One step's QP in torque space (what both back ends solve).
+
+    ``P`` (n, n) and ``q`` (n,) of the cost ``1/2 u^T P u + q^T u``; task ``At u = bt`` (m, n),
+    (m,); torque box ``lb <= u <= ub``; joint rows ``cl <= C u <= cu`` with ``C = M^{-1}``;
+    the joint-acceleration bounds ``a_lo``, ``a_hi`` and ``Minv_h = M^{-1} h`` [rad/s^2] (n,).
+    """
+
+    P: np.ndarray
+    q: np.ndarray
+    At: np.ndarray
+    bt: np.ndarray
+    lb: np.ndarray
+    ub: np.ndarray
+    C: np.ndarray
+    cl: np.ndarray
+    cu: np.ndarray
+    a_lo: np.ndarray
+    a_hi: np.ndarray
+    Minv_h: np.ndarray
+
+
+class Raw(NamedTuple):
+    """What a back end returns: ``x`` (n,) or None, ``ok``, ``status``, ``iterations``."""
+
+    x: np.ndarray | None
+    ok: bool
+    status: str
+    iterations: int
+
+
+def soft_cost(data: QPData, weight: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(P + 2 w A~^T A~, q - 2 w A~^T b~)`` with ``w = weight tr(P) / tr(2 A~ A~^T)``."""
+    AtA = data.At.T @ data.At
+    w = weight * np.trace(data.P) / max(2.0 * np.trace(AtA), 1e-300)
+    return data.P + (2.0 * w) * AtA, data.q - (2.0 * w) * (data.At.T @ data.bt)
+
+
+class PersistentOSQP:
+    """One native OSQP problem kept alive across steps (the fast default back end).
+
+    Variables u (n,); constraint rows ``[A~ (m); I (n); M^{-1} (n)]``, set up once with a dense
+    pattern for A~ and M^{-1} and the identity for the torque box, so every step is an
+    ``update(Px, q, Ax, l, u)`` plus a warm-started, polished solve. The soft levels reuse the
+    same problem: the task rows get infinite bounds and the task enters P and q.
+    """
+
+    def __init__(self, eps: float = EPS, max_iter: int = 4000, **settings) -> None:
+        self.settings = dict(
+            eps_abs=eps, eps_rel=eps, polishing=True, warm_starting=True, verbose=False, max_iter=max_iter,
+            adaptive_rho_interval=25, polish_refine_iter=3,  # fixed interval: deterministic runs
+        )  # fmt: skip
+        self.settings.update(settings)
+        self._prob = None
+        self._shape = None
+
+    def _setup(self, n: int, m: int) -> None:
+        import osqp
+
+        rows, cols = np.tril_indices(n)  # (rows >= cols) in row order == upper triangle in CSC order
+        self._p_idx = cols * n + rows  # flat index of P[cols, rows] = P[i <= j] by column j
+        P = spa.csc_matrix((np.ones(len(rows)), cols, np.r_[0, np.cumsum(np.arange(1, n + 1))]), shape=(n, n))
+        per_col = m + 1 + n
+        indices = np.concatenate([np.r_[np.arange(m), m + j, m + n + np.arange(n)] for j in range(n)])
+        self._ax = np.zeros((n, per_col))  # column j of A in CSC order: A~[:, j], 1, M^-1[:, j]
+        self._ax[:, m] = 1.0
+        self._ax[:, m + 1 :] = np.eye(n) + 1.0  # any non-zero values fix the pattern
+        self._ax[:, :m] = 1.0
+        A = spa.csc_matrix((self._ax.ravel().copy(), indices, per_col * np.arange(n + 1)), shape=(m + 2 * n, n))
+        self._inf, self._inf_n = np.full(m, _INF), np.full(n, _INF)
+        self._prob = osqp.OSQP(algebra="builtin")
+        lo = np.r_[np.zeros(m), -np.ones(n), -np.full(n, 10.0)]
+        self._prob.setup(P, np.zeros(n), A, lo, -lo, **self.settings)
+        self._shape = (n, m)
+
+    def solve(self, data: QPData, level: str) -> Raw:
+        n, m = data.At.shape[1], data.At.shape[0]
+        if self._shape != (n, m):
+            self._setup(n, m)
+        if level == HARD:
+            P, q, tl, tu = data.P, data.q, data.bt, data.bt
+        else:
+            (P, q), tl, tu = soft_cost(data, SOFT_WEIGHT), -self._inf, self._inf
+        cl, cu = (data.cl, data.cu) if level != SOFT_TORQUE_ONLY else (-self._inf_n, self._inf_n)
+        self._ax[:, :m] = data.At.T
+        self._ax[:, m + 1 :] = data.C.T
+        Px, Ax = P.ravel()[self._p_idx], self._ax.ravel()
+        lo, up = np.concatenate((tl, data.lb, cl)), np.concatenate((tu, data.ub, cu))
+        solver = getattr(self._prob, "_solver", None)
+        if solver is None or not hasattr(solver, "update_data_mat"):  # another osqp release: public API
+            self._prob.update(Px=Px, q=q, Ax=Ax, l=lo, u=up)
+            res = self._prob.solve(raise_error=False)
+            info, x = res.info, res.x
+        else:
+            # the osqp 1.x wrapper's update()/solve() add about 13 us of Python per step
+            # (bound clipping, derivative cache, a namespace of the info); call the binding
+            solver.update_data_vec(q=q, l=lo, u=up)  # no inf in them: _INF stands for it
+            solver.update_data_mat(P_x=Px, P_i=None, A_x=Ax, A_i=None)
+            solver.solve()
+            info, x = solver.info, solver.solution.x
+        ok = info.status_val == 1 and bool(np.isfinite(x).all())  # 1 == OSQP_SOLVED
+        return Raw(np.array(x) if ok else None, ok, info.status, int(info.iter))
+
+
+class QpsolversBackend:
+    """Any solver through ``qpsolvers.solve_problem(..., solver=name)``, rebuilt at every call."""
+
+    def __init__(self, solver: str, **settings) -> None:
+        import qpsolvers
+
+        if solver not in qpsolvers.available_solvers:
+            raise SolverUnavailableError(solver, qpsolvers.available_solvers)
+        self.solver = solver
+        self.settings = settings
+        if solver == "osqp" and not settings:
+            self.settings = dict(eps_abs=EPS, eps_rel=EPS, polishing=True)
+
+    def solve(self, data: QPData, level: str) -> Raw:
+        import qpsolvers
+
+        n = len(data.q)
+        P, q = (data.P, data.q) if level == HARD else soft_cost(data, SOFT_WEIGHT)
+        G = h = A = b = None
+        if level != SOFT_TORQUE_ONLY:
+            G, h = np.vstack([data.C, -data.C]), np.r_[data.cu, -data.cl]
+        if level == HARD:
+            A, b = data.At, data.bt
+        problem = qpsolvers.Problem(0.5 * (P + P.T), q, G, h, A, b, data.lb, data.ub)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the status goes into the result instead
+            try:
+                sol = qpsolvers.solve_problem(problem, solver=self.solver, **self.settings)
+            except Exception as exc:  # a solver error on an infeasible problem is a status, not a crash
+                return Raw(None, False, f"error: {type(exc).__name__}: {exc}", 0)
+        x = sol.x
+        ok = bool(sol.found) and x is not None and x.shape == (n,) and bool(np.isfinite(x).all())
+        return Raw(np.array(x, dtype=float) if ok else None, ok, "solved" if ok else "not solved", 0)
+
+
+def make_backend(solver: str | None = None, **settings):
+    """``None``: :class:`PersistentOSQP`; a name: :class:`QpsolversBackend` with that solver."""
+    if solver is None:
+        return PersistentOSQP(**settings)
+    if not isinstance(solver, str):
+        raise InvalidValueError(f"solver: expected None or a qpsolvers solver name, got {solver!r}")
+    return QpsolversBackend(solver, **settings)
+
+
+class QPLaw:
+    r"""The QP operational-space law with one back end kept across steps.
+
+    Args:
+        limits: :class:`QPLimits` (e.g. ``QPLimits.from_robot(robot, torque_limit_scale=0.5)``).
+        metric: as in :func:`osc.laws.pointwise_optimal`.
+        solver: None for the persistent native OSQP, or a qpsolvers solver name (``"daqp"``,
+            ``"osqp"``, ...); a missing one raises :class:`SolverUnavailableError`.
+        **settings: solver settings (persistent OSQP: ``eps``, ``max_iter`` or OSQP settings).
+    """
+
+    def __init__(self, limits: QPLimits, metric="khatib", solver: str | None = None, **settings) -> None:
+        if not isinstance(limits, QPLimits):
+            raise InvalidValueError(f"limits: expected a QPLimits, got {type(limits).__name__}")
+        n = len(limits.u_lo)
+        for name in ("u_lo", "u_hi", "q_min", "q_max", "v_max"):
+            as_vector(getattr(limits, name), n, f"limits.{name}")
+        if np.any(limits.u_lo > limits.u_hi) or np.any(limits.q_min > limits.q_max) or np.any(limits.v_max <= 0):
+            raise InvalidValueError("limits: expected u_lo <= u_hi, q_min <= q_max and v_max > 0")
+        self.limits = limits
+        self._tol_u = ACTIVE_TOL * (limits.u_hi - limits.u_lo)
+        self._u_lim = np.minimum(-limits.u_lo, limits.u_hi)
+        self.metric = get_metric(metric)
+        self.backend = make_backend(solver, **settings)
+
+    def data(self, snap, xdd_ref, u1) -> QPData:
+        """The :class:`QPData` at ``snap`` for ``xdd_ref`` [m/s^2] (m,) and ``u1`` [N m] (n,)."""
+        lim = self.limits
+        At, bt = task_terms(snap, xdd_ref)
+        N = self.metric.matrix(snap)
+        D = max_deceleration(snap, self._u_lim, lim.decel_fraction)
+        a_lo, a_hi = joint_acceleration_bounds(
+            snap.q, snap.v, lim.q_min, lim.q_max, lim.v_max, D, lim.dt * lim.horizon_steps
+        )
+        Minv_h = snap.Minv @ snap.h
+        # cost (u - u1)^T N (u - u1) == 2 (1/2 u^T N u - (N u1)^T u) + const: same minimiser
+        return QPData(N, -(N @ u1), At, bt, lim.u_lo, lim.u_hi, snap.Minv, a_lo + Minv_h, a_hi + Minv_h, a_lo, a_hi,
+                      Minv_h)  # fmt: skip
+
+    def __call__(self, snap, xdd_ref, u1=None) -> QPCommand:
+        """The :class:`QPCommand` at ``snap`` (:class:`robots.Snapshot`) for ``xdd_ref`` [m/s^2],
+        shape (m,), with posture ``u1`` [N m], shape (n,) (zero if omitted)."""
+        n = len(snap.q)
+        if n != len(self.limits.u_lo):
+            raise InvalidValueError(f"snapshot: expected {len(self.limits.u_lo)} joints (the limits'), got {n}")
+        u1 = np.zeros(n) if u1 is None else as_vector(u1, n, "u1")
+        data = self.data(snap, xdd_ref, u1)
+        t0 = time.perf_counter()
+        raw = None
+        for level in (HARD, SOFT, SOFT_TORQUE_ONLY):
+            raw = self.backend.solve(data, level)
+            if raw.ok:
+                break
+        if raw.ok:  # the clip removes solver-tolerance overshoot only
+            u = np.minimum(np.maximum(raw.x, data.lb), data.ub)
+            status, iters = raw.status, raw.iterations
+        else:
+            level = CLIPPED
+            u = np.clip(pointwise_optimal(snap, xdd_ref, self.metric, u1).u, data.lb, data.ub)
+            status, iters = f"all QP levels failed (last: {raw.status})", raw.iterations
+        solve_time = time.perf_counter() - t0
+        r = data.At @ u - data.bt
+        qdd = data.C @ u - data.Minv_h  # M^-1 (u - h)
+        # active: within ACTIVE_TOL of the bound, relative to the torque range / to 1 + |qdd|
+        active_u = (u - data.lb <= self._tol_u) | (data.ub - u <= self._tol_u)
+        tol = ACTIVE_TOL * (1.0 + np.abs(qdd))
+        if level in (HARD, SOFT):
+            active_j = (qdd - data.a_lo <= tol) | (data.a_hi - qdd <= tol)
+        else:  # the joint rows were dropped: report the violated ones
+            active_j = (qdd - data.a_lo < -tol) | (data.a_hi - qdd < -tol)
+        return QPCommand(u, math.sqrt(r @ r), level != HARD, level, active_u, active_j, qdd, status, iters, solve_time)
+
+
+class QPOperationalSpaceController(OperationalSpaceController):
+    """:class:`~osc.controllers.OperationalSpaceController` with the QP law: callable
+    ``u = c(t, q, v)``, the last :class:`QPCommand` in ``last``.
+
+    Args:
+        robot, reference, metric, posture, gains: as for the analytic controller.
+        torque_limit_scale: torque bounds are ``torque_limit_scale * robot.u_max`` (dimensionless).
+        dt: control period [s]; horizon_steps: see :class:`QPLimits`.
+        limits: a :class:`QPLimits` instead of the three above.
+        solver, **settings: see :class:`QPLaw`.
+    """
+
+    def __init__(
+        self,
+        robot,
+        reference: Reference,
+        metric="khatib",
+        posture=None,
+        gains: Gains = DEFAULT_GAINS,
+        torque_limit_scale: float = 1.0,
+        dt: float = 1e-3,
+        horizon_steps: int = 1,
+        limits: QPLimits | None = None,
+        solver: str | None = None,
+        **settings,
+    ) -> None:
+        super().__init__(robot, reference, metric, posture, gains)
+        limits = limits or QPLimits.from_robot(robot, torque_limit_scale, dt, horizon_steps)
+        self.law = QPLaw(limits, self.metric, solver, **settings)
+
+    @property
+    def limits(self) -> QPLimits:
+        return self.law.limits
+
+    def command(self, t: float, snap) -> QPCommand:
+        """The :class:`QPCommand` at time ``t`` [s] and snapshot ``snap``."""
+        u1 = None if self.posture is None else self.posture(snap)
+        self.last = self.law(snap, self.xdd_ref(t, snap), u1)
+        self.last_snapshot = snap
+        return self.last

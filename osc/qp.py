@@ -95,6 +95,9 @@ EPS = 1e-6
 solution exact to round-off whenever it identifies the active set)."""
 ACTIVE_TOL = 1e-7
 """A bound is reported active within this relative distance of it."""
+VIOLATION_RTOL = 1e-9
+"""A speed counts as over its limit beyond ``v_max (1 + VIOLATION_RTOL)``: the bound holds to the
+solver's round-off, not to the last bit."""
 
 _INF = 1e30
 """OSQP's infinity (``OSQP_INFTY``): an unbounded row of the persistent problem."""
@@ -399,10 +402,11 @@ class QPLaw:
         self.metric = get_metric(metric)
         self.backend = make_backend(solver, **settings)
 
-    def data(self, snap, xdd_ref, u1) -> QPData:
-        """The :class:`QPData` at ``snap`` for ``xdd_ref`` [m/s^2] (m,) and ``u1`` [N m] (n,)."""
+    def data(self, snap, xdd_ref, u1, A=None, Adot_v=None) -> QPData:
+        """The :class:`QPData` at ``snap`` for ``xdd_ref`` [m/s^2] (m,) and ``u1`` [N m] (n,);
+        ``A``, ``Adot_v``: another task as in :func:`osc.laws.task_terms`."""
         lim = self.limits
-        At, bt = task_terms(snap, xdd_ref)
+        At, bt = task_terms(snap, xdd_ref, A, Adot_v)
         N = self.metric.matrix(snap)
         D = max_deceleration(snap, self._u_lim, lim.decel_fraction)
         a_lo, a_hi = joint_acceleration_bounds(
@@ -413,14 +417,15 @@ class QPLaw:
         return QPData(N, -(N @ u1), At, bt, lim.u_lo, lim.u_hi, snap.Minv, a_lo + Minv_h, a_hi + Minv_h, a_lo, a_hi,
                       Minv_h)  # fmt: skip
 
-    def __call__(self, snap, xdd_ref, u1=None) -> QPCommand:
+    def __call__(self, snap, xdd_ref, u1=None, A=None, Adot_v=None) -> QPCommand:
         """The :class:`QPCommand` at ``snap`` (:class:`robots.Snapshot`) for ``xdd_ref`` [m/s^2],
-        shape (m,), with posture ``u1`` [N m], shape (n,) (zero if omitted)."""
+        shape (m,), with posture ``u1`` [N m], shape (n,) (zero if omitted); ``A`` (m, n) and
+        ``Adot_v`` (m,) select another task (default: the snapshot's)."""
         n = len(snap.q)
         if n != len(self.limits.u_lo):
             raise InvalidValueError(f"snapshot: expected {len(self.limits.u_lo)} joints (the limits'), got {n}")
         u1 = np.zeros(n) if u1 is None else as_vector(u1, n, "u1")
-        data = self.data(snap, xdd_ref, u1)
+        data = self.data(snap, xdd_ref, u1, A, Adot_v)
         t0 = time.perf_counter()
         raw = None
         for level in (HARD, SOFT, SOFT_TORQUE_ONLY):
@@ -432,7 +437,7 @@ class QPLaw:
             status, iters = raw.status, raw.iterations
         else:
             level = CLIPPED
-            u = np.clip(pointwise_optimal(snap, xdd_ref, self.metric, u1).u, data.lb, data.ub)
+            u = np.clip(pointwise_optimal(snap, xdd_ref, self.metric, u1, A, Adot_v).u, data.lb, data.ub)
             status, iters = f"all QP levels failed (last: {raw.status})", raw.iterations
         solve_time = time.perf_counter() - t0
         r = data.At @ u - data.bt
@@ -451,8 +456,11 @@ class QPOperationalSpaceController(OperationalSpaceController):
     """:class:`~osc.controllers.OperationalSpaceController` with the QP law: callable
     ``u = c(t, q, v)``, the last :class:`QPCommand` in ``last``.
 
+    It also counts, over the states it is called at, what :func:`osc.evaluation.track` merges
+    into its metrics through :meth:`summary` (reset by :meth:`reset`).
+
     Args:
-        robot, reference, metric, posture, gains: as for the analytic controller.
+        robot, reference, metric, posture, gains, task: as for the analytic controller.
         torque_limit_scale: torque bounds are ``torque_limit_scale * robot.u_max`` (dimensionless).
         dt: control period [s]; horizon_steps: see :class:`QPLimits`.
         limits: a :class:`QPLimits` instead of the three above.
@@ -471,19 +479,66 @@ class QPOperationalSpaceController(OperationalSpaceController):
         horizon_steps: int = 1,
         limits: QPLimits | None = None,
         solver: str | None = None,
+        task=None,
         **settings,
     ) -> None:
-        super().__init__(robot, reference, metric, posture, gains)
+        super().__init__(robot, reference, metric, posture, gains, task)
         limits = limits or QPLimits.from_robot(robot, torque_limit_scale, dt, horizon_steps)
         self.law = QPLaw(limits, self.metric, solver, **settings)
+        self.reset()
 
     @property
     def limits(self) -> QPLimits:
         return self.law.limits
 
+    def reset(self) -> None:
+        """Zero the counters of :meth:`summary`."""
+        self._steps = self._fallbacks = self._violations = 0
+        self._kinds = {"torque": 0, "position": 0, "velocity": 0}
+        self._max_over = 0.0
+        self._max_residual = 0.0
+
     def command(self, t: float, snap) -> QPCommand:
         """The :class:`QPCommand` at time ``t`` [s] and snapshot ``snap``."""
         u1 = None if self.posture is None else self.posture(snap)
-        self.last = self.law(snap, self.xdd_ref(t, snap), u1)
+        task = self.task
+        A, Adot_v = (None, None) if task is None else (task.jacobian(snap), task.jdot_v(snap))
+        self.last = cmd = self.law(snap, self.xdd_ref(t, snap), u1, A, Adot_v)
         self.last_snapshot = snap
-        return self.last
+        lim = self.law.limits
+        over = float(np.max(np.maximum(cmd.u / lim.u_hi, cmd.u / lim.u_lo)))  # |u_i| / limit_i
+        bad = (
+            over > 1.0,
+            bool(np.any(snap.q < lim.q_min) or np.any(snap.q > lim.q_max)),
+            bool(np.any(np.abs(snap.v) > lim.v_max * (1.0 + VIOLATION_RTOL))),
+        )
+        for kind, b in zip(self._kinds, bad, strict=True):
+            self._kinds[kind] += b
+        self._violations += any(bad)
+        self._steps += 1
+        self._fallbacks += cmd.fallback
+        self._max_over = max(self._max_over, over)
+        self._max_residual = max(self._max_residual, cmd.residual)
+        return cmd
+
+    def summary(self) -> dict:
+        """Counts since :meth:`reset`, JSON-ready.
+
+        ``max_abs_torque_over_limit``: max over steps of ``|u_i| / limit_i`` against the torque
+        limits the QP enforces (``torque_limit_scale * u_max``); ``limit_violations``: steps
+        whose state (q, v) or command is outside a position, speed or torque limit (speed
+        beyond ``v_max (1 + VIOLATION_RTOL)``), ``limit_violations_by_kind`` the split;
+        ``qp_fallback_steps``: steps where the hard task was infeasible; ``qp_max_residual``
+        [m/s^2]; ``torque_limit_scale``.
+        """
+        lim = self.law.limits
+        scale = float(np.max(lim.u_hi / np.where(self.robot.u_max > 0, self.robot.u_max, np.inf)))
+        return {
+            "max_abs_torque_over_limit": self._max_over,
+            "limit_violations": self._violations,
+            "limit_violations_by_kind": dict(self._kinds),
+            "qp_fallback_steps": self._fallbacks,
+            "qp_max_residual": self._max_residual,
+            "qp_steps": self._steps,
+            "torque_limit_scale": scale,
+        }

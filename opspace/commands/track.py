@@ -71,6 +71,28 @@ LAWS: dict[str, Law] = {name: _analytic(name) for name in ANALYTIC_LAWS}
 """Registry of the laws ``--law`` accepts."""
 
 
+def _qp(robot, reference, args):
+    from osc.posture import default_posture
+    from osc.qp import QPOperationalSpaceController  # import inside: keeps `opspace --help` fast
+
+    posture = default_posture(robot, args.metric)
+    return QPOperationalSpaceController(
+        robot, reference, args.metric, posture, torque_limit_scale=args.torque_limit_scale, solver=args.qp_solver
+    )
+
+
+def _qp_arguments(p):
+    g = p.add_argument_group("--law qp")
+    g.add_argument("--metric", choices=("khatib", "resolved_acceleration", "min_torque"), default="khatib")
+    g.add_argument("--torque-limit-scale", type=float, default=1.0, help="torque bounds: S * u_max (default 1)")
+    g.add_argument("--qp-solver", help="a qpsolvers solver, rebuilt every step (default: persistent native OSQP)")
+
+
+LAWS["qp"] = Law(
+    _qp, "QP form of the point-wise optimal law with torque, joint-position and speed limits", _qp_arguments
+)
+
+
 def add_arguments(p) -> None:
     p.add_argument("--robot", choices=robots.available(), default="planar3")
     laws = "; ".join(f"{k}: {v.help}" for k, v in LAWS.items())

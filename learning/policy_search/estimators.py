@@ -1,0 +1,313 @@
+r"""The unified family: every method is one pure ``update(policy, samples, rewards) -> policy``.
+
+All of them come from one lower bound on the improvement of the objective (seed eqs. 3-6):
+
+.. math::
+
+   J_{KL+}(\theta') = \underbrace{D\big(p_\theta(\tau) r(\tau)\,\|\,p_{\theta'}(\tau)\big)}_{J_{KL}}
+   \;+\; \lambda\,\underbrace{\big(-D(p_\theta(\tau)\,\|\,p_{\theta'}(\tau))\big)}_{J_+},
+
+and they differ in how much of it they keep:
+
+================  ===============================================================  ===========
+method            term of the bound                                                seed eq.
+================  ===============================================================  ===========
+REINFORCE,        first-order Taylor step on ``J_KL``; the penalty weight          (7)-(8)
+GPOMDP            ``lambda`` is the baseline (optimal baseline: minimum variance)
+eNAC              the penalty ``J_+`` expanded to second order: its Hessian is     (9)-(10)
+                  the Fisher ``F``, the step ``F^-1 g``; the critic's constant
+                  absorbs the baseline
+eRWR              the closed-form maximiser (EM) of ``J_KL`` for a policy          (11)-(14)
+                  log-linear in ``theta``: reward-weighted regression
+PoWER             the same EM maximiser with exploration in the parameters         (11)-(14)
+                  (state-dependent exploration), reusing the best rollouts
+FD                not a likelihood method: regresses returns on parameter          spec 6.2
+                  perturbations; the regression's constant is ``J_ref``
+================  ===============================================================  ===========
+
+Shapes: E rollouts, H steps, n parameters; ``rewards`` shape (E, H) with the discount already
+applied (``a_l r_l``). Hyperparameters are set in ``__init__`` without logic; nothing is learned
+in place, an update returns a new policy.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+from robots.errors import InvalidValueError, UnknownNameError
+
+from .policies import GaussianLinearPolicy, GaussianParameterPolicy, Policy
+from .samples import Samples, check_rewards, step_scores
+
+
+class Update(ABC):
+    """One policy update on a batch of rollouts (the interface every method implements).
+
+    Attributes:
+        batch_size: rollouts drawn per update.
+        history: how many of the best rollouts seen so far the loop passes back with each new
+            batch (importance sampling, spec 6.6); 0 = the current batch only.
+        exploration: the policy kind the method needs: "action", "parameter" or "any".
+        positive: the method needs returns >= 0 (the EM methods: returns act as probabilities).
+    """
+
+    batch_size: int = 1
+    history: int = 0
+    exploration: str = "any"
+    positive: bool = False
+
+    @abstractmethod
+    def update(self, policy: Policy, samples: Samples, rewards) -> Policy:
+        """Return the new policy; ``samples`` and ``rewards`` (E, H) are not modified."""
+
+    def check_policy(self, policy: Policy) -> None:
+        """Raise :class:`InvalidValueError` if ``policy`` explores the wrong way for this method."""
+        if self.exploration != "any" and policy.exploration != self.exploration:
+            raise InvalidValueError(
+                f"{type(self).__name__} needs {self.exploration}-space exploration, got a {type(policy).__name__}"
+            )
+
+
+class GradientUpdate(Update):
+    r"""A gradient method: ``theta' = theta + alpha d`` for an estimated direction ``d``.
+
+    With ``normalize`` the step has length ``alpha`` in the method's metric (Euclidean for the
+    vanilla gradients, the Fisher metric ``sqrt(d^T F d)`` for the natural one), the usual
+    choice for comparing gradient methods (Peters & Schaal 2008).
+    """
+
+    def __init__(self, batch_size: int, learning_rate: float, normalize: bool = True) -> None:
+        self.batch_size = batch_size
+        self.learning_rate = learning_rate
+        self.normalize = normalize
+
+    @abstractmethod
+    def estimate(self, policy: Policy, samples: Samples, rewards) -> np.ndarray:
+        """The estimated ascent direction, shape (n,)."""
+
+    def step_norm(self, direction: np.ndarray, policy: Policy, samples: Samples) -> float:
+        return float(np.linalg.norm(direction))
+
+    def update(self, policy: Policy, samples: Samples, rewards) -> Policy:
+        self.check_policy(policy)
+        direction = self.estimate(policy, samples, rewards)
+        if self.normalize:
+            direction = direction / max(self.step_norm(direction, policy, samples), 1e-300)
+        return policy.replace(theta=policy.theta + self.learning_rate * direction)
+
+
+class FiniteDifference(GradientUpdate):
+    r"""Finite-difference gradient in regression form (spec 6.2; Spall 2003).
+
+    1. perturb ``theta`` by ``dtheta_i`` (the parameter policy's samples, I >= n);
+    2. estimate ``J_i = J(theta + dtheta_i)`` by one rollout each;
+    3. regress ``[g_FD; J_ref] = (dTheta~^T dTheta~)^-1 dTheta~^T J``, ``dTheta~ = [dTheta, 1]``;
+    4. step ``theta <- theta + alpha g_FD``.
+
+    Not a likelihood-ratio method: it needs no policy density, only the perturbations.
+    """
+
+    exploration = "parameter"
+
+    def estimate(self, policy: Policy, samples: Samples, rewards) -> np.ndarray:
+        returns = check_rewards(samples, rewards).sum(axis=1)
+        design = np.column_stack([samples.params - policy.theta, np.ones(samples.n_rollouts)])
+        coef, *_ = np.linalg.lstsq(design, returns, rcond=None)
+        return coef[:-1]
+
+
+class Reinforce(GradientUpdate):
+    r"""Episodic REINFORCE (Williams 1992; spec 6.3), optionally with the optimal baseline.
+
+    .. math::
+
+       g = \Big\langle \Big(\sum_t \nabla\log\pi_t\Big)\Big(\sum_l a_l r_l - b\Big)\Big\rangle,\quad
+       b_h = \frac{\langle(\sum_t \partial_h\log\pi_t)^2 \sum_l a_l r_l\rangle}
+                  {\langle(\sum_t \partial_h\log\pi_t)^2\rangle}.
+
+    The baseline is the penalty weight ``lambda`` of the seed's eqs. (6)-(8): it does not change
+    the expected gradient, only its variance, which the optimal ``b_h`` minimises per component.
+    It is estimated leave-one-out (from the batch's other rollouts), keeping the estimate
+    unbiased; a batch needs E >= 2 for it.
+    """
+
+    def __init__(self, batch_size: int, learning_rate: float, normalize: bool = True, baseline: bool = True) -> None:
+        super().__init__(batch_size, learning_rate, normalize)
+        self.baseline = baseline
+
+    def estimate(self, policy: Policy, samples: Samples, rewards) -> np.ndarray:
+        r = check_rewards(samples, rewards)
+        psi = step_scores(policy, samples, r.shape[1]).sum(axis=1)  # (E, n)
+        ret = r.sum(axis=1)[:, None]  # (E, 1)
+        b = _optimal_baseline(psi, ret, axis=0) if self.baseline else 0.0
+        return np.mean(psi * (ret - b), axis=0)
+
+
+class GPOMDP(GradientUpdate):
+    r"""GPOMDP / policy-gradient theorem (Baxter & Bartlett 2001; Sutton et al. 2000; spec 6.3).
+
+    .. math::
+
+       g = \Big\langle \sum_l \Big(\sum_{k\le l}\nabla\log\pi_k\Big)(a_l r_l - b_l)\Big\rangle,\quad
+       b_l^h = \frac{\langle(\sum_{k\le l}\partial_h\log\pi_k)^2 a_l r_l\rangle}
+                    {\langle(\sum_{k\le l}\partial_h\log\pi_k)^2\rangle}.
+
+    A reward is credited only to the actions before it; the time-dependent baseline ``b_l`` is
+    again the penalty weight ``lambda`` of the seed's eqs. (6)-(8).
+    """
+
+    def __init__(self, batch_size: int, learning_rate: float, normalize: bool = True, baseline: bool = True) -> None:
+        super().__init__(batch_size, learning_rate, normalize)
+        self.baseline = baseline
+
+    def estimate(self, policy: Policy, samples: Samples, rewards) -> np.ndarray:
+        r = check_rewards(samples, rewards)
+        cum = np.cumsum(step_scores(policy, samples, r.shape[1]), axis=1)  # (E, H, n)
+        rr = r[:, :, None]
+        b = _optimal_baseline(cum, rr, axis=0) if self.baseline else 0.0
+        return np.mean(np.sum(cum * (rr - b), axis=1), axis=0)
+
+
+def _optimal_baseline(score: np.ndarray, ret: np.ndarray, axis: int) -> np.ndarray:
+    """``<score^2 ret> / <score^2>`` per component, leave-one-out: rollout e's baseline is
+    estimated from the other rollouts, so it is independent of rollout e and the gradient
+    estimate stays exactly unbiased (the same-batch estimate is biased by O(1/E)). Shape of
+    ``score * ret``; 0 where the other rollouts' score vanishes."""
+    num = np.sum(score**2 * ret, axis=axis, keepdims=True) - score**2 * ret
+    den = np.sum(score**2, axis=axis, keepdims=True) - score**2
+    return np.divide(num, den, out=np.zeros_like(num), where=den > 1e-300)
+
+
+class ENAC(GradientUpdate):
+    r"""Episodic Natural Actor-Critic (Peters & Schaal 2008; spec 6.4).
+
+    1. per rollout: ``psi_e = sum_t grad log pi(u_t|x_t)``, ``R_e = sum_t a_t r_t``;
+    2. critic: ``[w; J] = (Psi^T Psi + ridge I)^-1 Psi^T R`` with rows ``[psi_e^T, 1]``;
+    3. actor: ``theta <- theta + alpha w``.
+
+    ``w = F^-1 g`` is the natural gradient, the step of the seed's eqs. (9)-(10) where the
+    penalty ``J_+`` is expanded to second order (its Hessian is the Fisher matrix ``F``);
+    the constant ``J`` absorbs the baseline. With ``normalize`` the step has Fisher length
+    ``alpha``: ``sqrt(dtheta^T F dtheta) = alpha`` with ``F = <psi psi^T>`` from the batch.
+    """
+
+    def __init__(self, batch_size: int, learning_rate: float, normalize: bool = True, ridge: float = 1e-10) -> None:
+        super().__init__(batch_size, learning_rate, normalize)
+        self.ridge = ridge
+
+    def estimate(self, policy: Policy, samples: Samples, rewards) -> np.ndarray:
+        r = check_rewards(samples, rewards)
+        psi = step_scores(policy, samples, r.shape[1]).sum(axis=1)
+        design = np.column_stack([psi, np.ones(len(psi))])
+        gram = design.T @ design + self.ridge * np.eye(design.shape[1])
+        coef = np.linalg.solve(gram, design.T @ r.sum(axis=1))
+        return coef[:-1]
+
+    def step_norm(self, direction: np.ndarray, policy: Policy, samples: Samples) -> float:
+        psi = step_scores(policy, samples, 1 if samples.features is None else samples.features.shape[1]).sum(axis=1)
+        return float(np.sqrt(np.mean((psi @ direction) ** 2)))
+
+
+def _best(rewards: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Indices of the ``k`` largest returns and those returns (non-negative required)."""
+    returns = rewards.sum(axis=1)
+    if np.any(returns < 0):
+        raise InvalidValueError(f"EM updates need returns >= 0 (rewards as probabilities), got min {returns.min():g}")
+    idx = np.argsort(-returns, kind="stable")[: int(k)]
+    return idx, returns[idx]
+
+
+class ERWR(Update):
+    r"""Episodic reward-weighted regression (Kober & Peters 2008; spec 6.5).
+
+    .. math::
+
+       \theta' = \Big(\sum_{j} R_j \sum_t \Phi_t\Phi_t^T + \rho I\Big)^{-1}
+                 \sum_{j} R_j \sum_t \Phi_t u_t
+
+    over the ``n_best`` best rollouts (of the batch plus the loop's history), with ``u_t`` the
+    executed, explored actions. This is the EM closed-form maximiser of ``J_KL`` (seed eqs.
+    (11)-(14)) for ``N(u | Phi^T theta, sigma^2)``: ``A = -Phi Phi^T / sigma^2``,
+    ``b = Phi u / sigma^2``, so ``theta' = -alpha^-1 beta`` is a weighted regression. Needs
+    returns >= 0 and per-step exploration.
+    """
+
+    exploration = "action"
+    positive = True
+
+    def __init__(self, n_best: int = 10, ridge: float = 1e-8) -> None:
+        self.n_best = n_best
+        self.ridge = ridge
+        self.batch_size = 1
+        self.history = n_best
+
+    def update(self, policy: Policy, samples: Samples, rewards) -> GaussianLinearPolicy:
+        self.check_policy(policy)
+        idx, ret = _best(check_rewards(samples, rewards), self.n_best)
+        phi, u = samples.features[idx], samples.actions[idx]
+        a = np.einsum("e,ehnd,ehmd->nm", ret, phi, phi)
+        b = np.einsum("e,ehnd,ehd->n", ret, phi, u)
+        scale = max(np.trace(a) / a.shape[0], 1e-300)
+        theta = np.linalg.solve(a + self.ridge * scale * np.eye(a.shape[0]), b)
+        return policy.replace(theta=theta)
+
+
+class PoWER(Update):
+    r"""Policy learning by Weighting Exploration with the Returns (Kober & Peters 2008; spec 6.6).
+
+    With the exploration held for a rollout (one basis active at a time), over the ``n_best``
+    best rollouts ``j`` of everything seen (importance sampling), elementwise:
+
+    .. math::
+
+       \theta' = \theta + \frac{\sum_j R_j\,\varepsilon_j/\hat\sigma_j^2}{\sum_j R_j/\hat\sigma_j^2},
+       \qquad \varepsilon_j = \theta_j - \theta,
+
+    and, with ``adapt_variance``, over the ``n_best_variance`` best rollouts,
+    ``sigma'^2 = sum_j R_j eps_j^2 / sum_j R_j`` clipped to ``variance_bounds``.
+    It is the EM closed-form maximiser of the seed's eqs. (11)-(14) with state-dependent
+    exploration: no learning rate, and a convex combination of the explored parameters.
+    Needs returns >= 0.
+    """
+
+    exploration = "parameter"
+    positive = True
+
+    def __init__(
+        self, n_best: int = 10, n_best_variance: int = 100, adapt_variance: bool = True, variance_bounds=(0.0, np.inf)
+    ) -> None:
+        self.n_best = n_best
+        self.n_best_variance = n_best_variance
+        self.adapt_variance = adapt_variance
+        self.variance_bounds = variance_bounds
+        self.batch_size = 1
+        self.history = max(n_best, n_best_variance if adapt_variance else 0)
+
+    def update(self, policy: Policy, samples: Samples, rewards) -> GaussianParameterPolicy:
+        self.check_policy(policy)
+        r = check_rewards(samples, rewards)
+        idx, ret = _best(r, self.n_best)
+        eps = samples.params[idx] - policy.theta
+        inv_var = 1.0 / samples.variance[idx]
+        w = ret[:, None] * inv_var
+        theta = policy.theta + np.sum(w * eps, axis=0) / (np.sum(w, axis=0) + 1e-300)
+        variance = policy.variance
+        if self.adapt_variance:
+            idx, ret = _best(r, self.n_best_variance)
+            eps = samples.params[idx] - policy.theta
+            variance = np.sum(ret[:, None] * eps**2, axis=0) / (np.sum(ret) + 1e-300)
+            variance = np.clip(variance, *self.variance_bounds)
+        return policy.replace(theta=theta, variance=variance)
+
+
+METHODS = ("fd", "reinforce", "gpomdp", "enac", "erwr", "power")
+CLASSES = {"fd": FiniteDifference, "reinforce": Reinforce, "gpomdp": GPOMDP, "enac": ENAC, "erwr": ERWR, "power": PoWER}
+
+
+def make_method(name: str, **hyperparameters) -> Update:
+    """The update called ``name`` (one of :data:`METHODS`) with the given hyperparameters."""
+    if name not in CLASSES:
+        raise UnknownNameError("method", name, METHODS)
+    return CLASSES[name](**hyperparameters)

@@ -1,0 +1,356 @@
+r"""Benchmark tasks: the 1-D primitive of the PoWER sample code, a 2-D via-point primitive and a
+linear-quadratic (LQR) episode with closed-form expected return, gradient and Fisher matrix.
+
+A task executes a policy: :meth:`Task.execute` takes the parameter vectors to run (from
+:meth:`loops.AskTell.ask`) and returns the :class:`~.samples.Samples` and per-step rewards
+(E, H); :meth:`Task.evaluate` is the return of the mean policy without exploration.
+:meth:`Task.setup` gives each method's starting policy and hyperparameters, so that every method
+runs on the same task, seeds and budget.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import optimize
+
+from robots.checks import as_array
+from robots.errors import UnknownNameError
+
+from .dmp import DMP
+from .estimators import METHODS, Update, make_method
+from .policies import GaussianLinearPolicy, GaussianParameterPolicy, Policy, _rng
+from .samples import Samples
+
+
+class Task(ABC):
+    """A rollout environment with one tuned set-up per method."""
+
+    name: str = ""
+    horizon: int = 1
+    n_params: int = 1
+
+    @abstractmethod
+    def execute(self, policy: Policy, params: np.ndarray, rng, positive: bool = False) -> tuple[Samples, np.ndarray]:
+        """Run ``len(params)`` rollouts; returns the samples and the rewards, shape (E, H).
+
+        ``positive``: the method needs returns >= 0 (EM methods); tasks whose rewards can be
+        negative transform them.
+        """
+
+    @abstractmethod
+    def evaluate(self, theta: np.ndarray) -> float:
+        """Return of the mean policy ``theta`` without exploration."""
+
+    @abstractmethod
+    def setup(self, method: str) -> tuple[Policy, Update]:
+        """Starting policy and configured update for ``method`` (one of :data:`METHODS`)."""
+
+    def _check(self, method: str) -> None:
+        if method not in METHODS:
+            raise UnknownNameError("method", method, METHODS)
+
+
+def _block_features(basis: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """Per-DoF block features ``Phi[dof*n + i, dof] = s_dof * basis_i``.
+
+    basis shape (H, n), scale (E, H, d) -> (E, H, d*n, d).
+    """
+    n_roll, horizon, d = scale.shape
+    n = basis.shape[1]
+    phi = np.zeros((n_roll, horizon, d * n, d))
+    for k in range(d):
+        phi[:, :, k * n : (k + 1) * n, k] = scale[:, :, k, None] * basis[None]
+    return phi
+
+
+@dataclass
+class PrimitiveTask(Task):
+    """A task on a DMP whose weights are the parameters ``theta = weights.ravel()`` (DoF-major).
+
+    Per-step exploration adds ``sigma * eps_t`` to the forcing term (sample code of eRWR and
+    eNAC); parameter exploration perturbs the weights once per rollout (PoWER, FD).
+    """
+
+    dmp: DMP = field(default_factory=DMP)
+    duration: float = 1.0  # [s]
+    dt: float = 0.005  # [s]
+    y0: np.ndarray = field(default_factory=lambda: np.zeros(1))
+    goal: np.ndarray = field(default_factory=lambda: np.ones(1))
+    theta0: np.ndarray = field(default_factory=lambda: np.zeros(10))
+
+    def __post_init__(self) -> None:
+        self.horizon = int(round(self.duration / self.dt))
+        self.n_params = self.dmp.n_dofs * self.dmp.n_bases
+
+    def _weights(self, params: np.ndarray) -> np.ndarray:
+        return params.reshape(len(params), self.dmp.n_dofs, self.dmp.n_bases)
+
+    def trajectories(self, params: np.ndarray, noise=None):
+        """Integrate the primitive for each row of ``params`` (E, n); ``noise`` (E, H, d) or None."""
+        w, ones = self._weights(params), np.ones(self.dmp.n_dofs)
+        return self.dmp.rollout(self.duration, self.dt, weights=w, y0=self.y0, goal=self.goal, dG=ones, noise=noise)
+
+    @abstractmethod
+    def rewards(self, traj) -> np.ndarray:
+        """Per-step rewards (E, H) of integrated trajectories (all >= 0)."""
+
+    def execute(self, policy, params, rng, positive=False):
+        params = np.asarray(params, dtype=float)
+        if policy.exploration == "parameter":
+            traj = self.trajectories(params)
+            samples = Samples(params=params, variance=np.broadcast_to(policy.variance, params.shape).copy())
+            return samples, self.rewards(traj)
+        n_roll, d = len(params), self.dmp.n_dofs
+        noise = policy.sigma * _rng(rng).standard_normal((n_roll, self.horizon, d))
+        traj = self.trajectories(params, noise)
+        phi = _block_features(self.dmp.basis(traj.x[: self.horizon]), traj.scale[:, : self.horizon])
+        return Samples(params=params, features=phi, actions=traj.forcing[:, : self.horizon]), self.rewards(traj)
+
+    def evaluate(self, theta):
+        theta = as_array(theta, (self.n_params,), "theta")
+        return float(self.rewards(self.trajectories(theta[None])).sum())
+
+
+@dataclass
+class Dmp1dTask(PrimitiveTask):
+    r"""The 1-D primitive task of Kober's PoWER/eRWR/eNAC sample code (spec 5.1).
+
+    10 bases, dt 5 ms, T 1 s, start 0, goal 1, weights start at 0; return
+    ``mean_t exp(-|1 - y_t|)`` over ``t = dt..T`` (initial return 0.765).
+    """
+
+    name: str = "dmp1d"
+
+    def rewards(self, traj):
+        return np.exp(-np.abs(self.goal[0] - traj.y[:, 1:, 0])) / self.horizon
+
+    def setup(self, method):
+        self._check(method)
+        # method: (policy, hyperparameters); tuned by hand on seeds outside the benchmark's
+        var0 = 4000.0  # PoWER sample code: initial variance per weight
+        table = {
+            "power": (GaussianParameterPolicy(self.theta0, var0),
+                      dict(n_best=10, n_best_variance=100, variance_bounds=(0.1 * var0, 10 * var0))),
+            "fd": (GaussianParameterPolicy(self.theta0, 10.0**2), dict(batch_size=20, learning_rate=10.0)),
+            "reinforce": (GaussianLinearPolicy(self.theta0, 50.0), dict(batch_size=20, learning_rate=10.0)),
+            "gpomdp": (GaussianLinearPolicy(self.theta0, 50.0), dict(batch_size=20, learning_rate=10.0)),
+            "enac": (GaussianLinearPolicy(self.theta0, 50.0), dict(batch_size=20, learning_rate=0.5)),
+            "erwr": (GaussianLinearPolicy(self.theta0, 50.0), dict(n_best=10)),
+        }  # fmt: skip
+        policy, hyper = table[method]
+        return policy, make_method(method, **hyper)
+
+
+def minimum_jerk(y0, goal, duration: float, dt: float) -> np.ndarray:
+    """Minimum-jerk path ``y0 + (G - y0)(10 s^3 - 15 s^4 + 6 s^5)``, ``s = t/T``; shape (H+1, d)."""
+    s = np.arange(int(round(duration / dt)) + 1) * dt / duration
+    prof = 10 * s**3 - 15 * s**4 + 6 * s**5
+    return np.asarray(y0) + np.outer(prof, np.asarray(goal) - np.asarray(y0))
+
+
+@dataclass
+class ViaPointTask(PrimitiveTask):
+    r"""A 2-D reach from (0, 0) to (1, 1) in T = 1 s that must pass the via-point ``p_v`` at ``t_v``.
+
+    The primitive starts imitating a minimum-jerk straight line; the only reward is at ``t_v``:
+    ``r = exp(-alpha |y(t_v) - p_v|^2)`` (return in (0, 1]; 1 = the via-point hit).
+    """
+
+    name: str = "viapoint"
+    via_point: np.ndarray = field(default_factory=lambda: np.array([0.4, 0.8]))  # [m]
+    via_time: float = 0.5  # [s]
+    alpha: float = 10.0  # [1/m^2]
+    dt: float = 0.01  # [s]
+
+    def __post_init__(self) -> None:
+        self.dmp = DMP(n_dofs=2, n_bases=10)
+        self.y0, self.goal = np.zeros(2), np.ones(2)
+        demo = minimum_jerk(self.y0, self.goal, self.duration, self.dt)
+        self.theta0 = self.dmp.fit(demo, self.dt).weights_.ravel()
+        super().__post_init__()
+
+    def rewards(self, traj):
+        k = int(round(self.via_time / self.dt))
+        r = np.zeros((traj.y.shape[0], self.horizon))
+        r[:, k - 1] = np.exp(-self.alpha * np.sum((traj.y[:, k] - self.via_point) ** 2, axis=-1))
+        return r
+
+    def setup(self, method):
+        self._check(method)
+        var0 = 400.0
+        table = {
+            "power": (GaussianParameterPolicy(self.theta0, var0),
+                      dict(n_best=10, n_best_variance=100, variance_bounds=(0.1 * var0, 10 * var0))),
+            "fd": (GaussianParameterPolicy(self.theta0, 5.0**2), dict(batch_size=25, learning_rate=10.0)),
+            "reinforce": (GaussianLinearPolicy(self.theta0, 50.0), dict(batch_size=25, learning_rate=10.0)),
+            "gpomdp": (GaussianLinearPolicy(self.theta0, 50.0), dict(batch_size=25, learning_rate=10.0)),
+            "enac": (GaussianLinearPolicy(self.theta0, 50.0), dict(batch_size=25, learning_rate=0.5)),
+            "erwr": (GaussianLinearPolicy(self.theta0, 50.0), dict(n_best=10)),
+        }  # fmt: skip
+        policy, hyper = table[method]
+        return policy, make_method(method, **hyper)
+
+
+@dataclass
+class LQRTask(Task):
+    r"""A finite-horizon linear-quadratic episode with a Gaussian linear policy.
+
+    ``x_{t+1} = A x_t + B u_t``, ``u_t = K x_t + sigma eps_t``, ``x_0 ~ N(mu0, S0)``,
+    ``r_t = -gamma^t (x_t^T Q x_t + u_t^T R u_t)`` for ``t = 0..H-1``; ``theta = vec(K)``
+    row-major (K of shape (m, k)), features ``Phi(x) = I_m kron x``, shape (m k, m).
+
+    Closed forms (finite-horizon Lyapunov recursions), with ``A_K = A + B K``:
+
+    .. math::
+
+       S_0 = S0 + mu0 mu0^T,\quad S_{t+1} = A_K S_t A_K^T + \sigma^2 B B^T
+
+       J = -\sum_t \gamma^t [\mathrm{tr}((Q + K^T R K) S_t) + \sigma^2 \mathrm{tr} R]
+
+       P_H = 0,\quad P_t = \gamma^t (Q + K^T R K) + A_K^T P_{t+1} A_K
+
+       \nabla_K J = -2 \sum_t [\gamma^t R K S_t + B^T P_{t+1} A_K S_t]
+
+       F = \sum_t (I_m \otimes S_t) / \sigma^2
+
+    The gradient follows by the adjoint of the ``S`` recursion (Fazel et al. 2018, Lemma 1, for
+    the finite horizon); the Fisher matrix is that of the path distribution (seed eq. 10).
+    For EM methods (``positive``) the return is transformed to ``exp(R / temperature)`` and
+    credited at the last step.
+    """
+
+    A: np.ndarray = field(default_factory=lambda: np.array([[1.0, 0.1], [0.0, 1.0]]))
+    B: np.ndarray = field(default_factory=lambda: np.array([[0.0], [0.1]]))
+    Q: np.ndarray = field(default_factory=lambda: np.diag([1.0, 0.1]))
+    R: np.ndarray = field(default_factory=lambda: np.array([[0.01]]))
+    mu0: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0]))
+    S0: np.ndarray = field(default_factory=lambda: np.diag([0.01, 0.01]))
+    horizon: int = 30
+    gamma: float = 1.0
+    sigma: float = 0.5  # [action units] exploration of the per-step policies
+    temperature: float = 2.0  # [return units] of the EM transformation
+    theta0: np.ndarray | None = None
+    name: str = "lqr"
+
+    def __post_init__(self) -> None:
+        self.A, self.B = np.atleast_2d(self.A).astype(float), np.atleast_2d(self.B).astype(float)
+        self.Q, self.R = np.atleast_2d(self.Q).astype(float), np.atleast_2d(self.R).astype(float)
+        self.k, self.m = self.B.shape
+        self.mu0 = np.atleast_1d(np.asarray(self.mu0, dtype=float))
+        self.S0 = np.atleast_2d(self.S0).astype(float)
+        self.n_params = self.k * self.m
+        if self.theta0 is None:
+            self.theta0 = np.zeros(self.n_params)
+
+    # -- closed forms ------------------------------------------------------------------------
+    def _gain(self, theta) -> np.ndarray:
+        return as_array(theta, (self.n_params,), "theta").reshape(self.m, self.k)
+
+    def moments(self, theta, sigma: float) -> np.ndarray:
+        """Second moments ``S_t = E{x_t x_t^T}``, shape (H, k, k)."""
+        a_k = self.A + self.B @ self._gain(theta)
+        w = sigma**2 * self.B @ self.B.T
+        s = np.empty((self.horizon, self.k, self.k))
+        s[0] = self.S0 + np.outer(self.mu0, self.mu0)
+        for t in range(1, self.horizon):
+            s[t] = a_k @ s[t - 1] @ a_k.T + w
+        return s
+
+    def expected_return(self, theta, sigma: float) -> float:
+        """Exact ``J(theta)`` under exploration ``sigma`` (closed form above)."""
+        K = self._gain(theta)
+        s = self.moments(theta, sigma)
+        disc = self.gamma ** np.arange(self.horizon)
+        cost = self.Q + K.T @ self.R @ K
+        return float(-np.sum(disc * (np.einsum("ij,tji->t", cost, s) + sigma**2 * np.trace(self.R))))
+
+    def gradient(self, theta, sigma: float) -> np.ndarray:
+        """Exact ``grad_theta J``, shape (n,) (adjoint of the Lyapunov recursion)."""
+        K = self._gain(theta)
+        a_k = self.A + self.B @ K
+        s = self.moments(theta, sigma)
+        disc = self.gamma ** np.arange(self.horizon)
+        cost = self.Q + K.T @ self.R @ K
+        p_next = np.zeros((self.k, self.k))
+        grad = np.zeros((self.m, self.k))
+        for t in range(self.horizon - 1, -1, -1):
+            grad -= 2.0 * (disc[t] * self.R @ K @ s[t] + self.B.T @ p_next @ a_k @ s[t])
+            p_next = disc[t] * cost + a_k.T @ p_next @ a_k
+        return grad.ravel()
+
+    def fisher(self, theta, sigma: float) -> np.ndarray:
+        """Exact Fisher matrix of the path distribution, ``sum_t I_m kron S_t / sigma^2``, (n, n)."""
+        return np.kron(np.eye(self.m), self.moments(theta, sigma).sum(axis=0)) / sigma**2
+
+    def optimum(self) -> tuple[np.ndarray, float]:
+        """The best constant gain without exploration, by BFGS on the closed form, and its return."""
+        res = optimize.minimize(
+            lambda th: -self.expected_return(th, 0.0),
+            self.theta0,
+            jac=lambda th: -self.gradient(th, 0.0),
+            method="BFGS",
+            options={"gtol": 1e-10},
+        )
+        return res.x, -float(res.fun)
+
+    # -- rollouts ----------------------------------------------------------------------------
+    def execute(self, policy, params, rng, positive=False):
+        rng = _rng(rng)
+        params = np.asarray(params, dtype=float)
+        n_roll = len(params)
+        gains = params.reshape(n_roll, self.m, self.k)
+        chol = np.linalg.cholesky(self.S0)
+        x = self.mu0 + rng.standard_normal((n_roll, self.k)) @ chol.T
+        per_step = policy.exploration == "action"
+        feats = np.zeros((n_roll, self.horizon, self.n_params, self.m))
+        acts = np.zeros((n_roll, self.horizon, self.m))
+        rew = np.zeros((n_roll, self.horizon))
+        for t in range(self.horizon):
+            u = np.einsum("emk,ek->em", gains, x)
+            if per_step:
+                u = u + policy.sigma * rng.standard_normal(u.shape)
+            for i in range(self.m):
+                feats[:, t, i * self.k : (i + 1) * self.k, i] = x
+            acts[:, t] = u
+            cost = np.einsum("ek,kl,el->e", x, self.Q, x) + np.einsum("em,mn,en->e", u, self.R, u)
+            rew[:, t] = -(self.gamma**t) * cost
+            x = x @ self.A.T + u @ self.B.T
+        if positive:
+            total = rew.sum(axis=1)
+            rew = np.zeros_like(rew)
+            rew[:, -1] = np.exp(total / self.temperature)
+        if per_step:
+            return Samples(params=params, features=feats, actions=acts), rew
+        return Samples(params=params, variance=np.broadcast_to(policy.variance, params.shape).copy()), rew
+
+    def evaluate(self, theta):
+        return self.expected_return(theta, 0.0)
+
+    def setup(self, method):
+        self._check(method)
+        var0 = 1.0
+        table = {
+            "power": (GaussianParameterPolicy(self.theta0, var0),
+                      dict(n_best=10, n_best_variance=100, variance_bounds=(1e-4 * var0, 10 * var0))),
+            "fd": (GaussianParameterPolicy(self.theta0, 0.1**2), dict(batch_size=10, learning_rate=0.2)),
+            "reinforce": (GaussianLinearPolicy(self.theta0, self.sigma), dict(batch_size=20, learning_rate=0.2)),
+            "gpomdp": (GaussianLinearPolicy(self.theta0, self.sigma), dict(batch_size=20, learning_rate=0.2)),
+            "enac": (GaussianLinearPolicy(self.theta0, self.sigma), dict(batch_size=20, learning_rate=0.2)),
+            "erwr": (GaussianLinearPolicy(self.theta0, self.sigma), dict(n_best=10)),
+        }  # fmt: skip
+        policy, hyper = table[method]
+        return policy, make_method(method, **hyper)
+
+
+TASKS = ("dmp1d", "viapoint", "lqr")
+
+
+def make_task(name: str) -> Task:
+    """The benchmark task called ``name`` (one of :data:`TASKS`)."""
+    classes = {"dmp1d": Dmp1dTask, "viapoint": ViaPointTask, "lqr": LQRTask}
+    if name not in classes:
+        raise UnknownNameError("task", name, TASKS)
+    return classes[name]()

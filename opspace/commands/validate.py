@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 
 import robots
+from osc.identities import identity_residuals
 from robots.agreement import max_abs_differences
 
 from ..cli import print_json
@@ -23,11 +24,21 @@ def add_arguments(p) -> None:
     p.add_argument("--json", action="store_true", help="print the JSON report (otherwise a summary)")
 
 
+IDENTITY_STATES = 20
+"""Random states per robot for the control-law identities (each runs pinv/sqrtm oracles)."""
+
+
 def robot_checks(robot, states: int, seed: int) -> dict:
-    """All checks of one robot: ``{"pin_mj_max_abs": {...}, "identities": {...}, "ok": bool}``."""
+    """All checks of one robot: ``{"pin_mj_max_abs": {...}, "identities": {...}, "ok": bool}``.
+
+    ``identities`` is :func:`osc.identities.identity_residuals` (``{name: {"value", "tol",
+    "ok"}}``) on ``min(states, IDENTITY_STATES)`` states.
+    """
     diff = max_abs_differences(robot, states, seed)
     report = {"pin_mj_max_abs": diff, "pin_mj_tol": PIN_MJ_TOL}
-    ok = all(d <= PIN_MJ_TOL for d in diff.values())
+    identities = identity_residuals(robot, max(1, min(states, IDENTITY_STATES)), seed)
+    report["identities"] = identities
+    ok = all(d <= PIN_MJ_TOL for d in diff.values()) and all(i["ok"] for i in identities.values())
     report["ok"] = ok
     return report
 
@@ -46,6 +57,10 @@ def run(args) -> int:
         for name in names:
             r = report[name]
             worst = max(r["pin_mj_max_abs"].values())
-            print(f"{name:10s} pin/mujoco max |diff| = {worst:.2e}  {'ok' if r['ok'] else 'FAILED'}")
+            failed = [k for k, i in r["identities"].items() if not i["ok"]]
+            print(
+                f"{name:10s} pin/mujoco max |diff| = {worst:.2e}, {len(r['identities'])} identities"
+                f"{', FAILED: ' + ', '.join(failed) if failed else ''}  {'ok' if r['ok'] else 'FAILED'}"
+            )
         print("all checks hold" if ok else "SOME CHECKS FAILED")
     return 0 if ok else 1

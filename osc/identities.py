@@ -1,0 +1,296 @@
+r"""The identities every analytic law must satisfy (algorithms.md section 9, checks 1-7 and 11).
+
+Each identity compares the hot-path law (root-free, one ``eigh``) against an independent closed
+form built from ``numpy.linalg.pinv``, ``scipy.linalg.sqrtm``, a Cholesky factor, Pinocchio's
+``aba`` or MuJoCo's measured acceleration. The oracles live here, not in the laws, and are slow
+on purpose.
+
+:data:`IDENTITIES` is a plain registry ``name -> Identity(check, tol, doc)``. A check is
+``check(case) -> float``: the residual at one random :class:`Case` (dimensionless relative
+errors unless its doc says otherwise). :func:`identity_residuals` takes the worst over
+``n_states`` cases; ``opspace validate`` reports it and fails when ``value > tol``. Adding an
+identity is one decorated function::
+
+    @identity("qp_vs_analytic", tol=1e-6, doc="QP with inactive bounds == (2.3), relative")
+    def _qp_vs_analytic(case):
+        ...
+        return relative(u_qp, u_analytic)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+import numpy as np
+import pinocchio as pin
+import scipy.linalg
+
+from robots.errors import InvalidValueError, UnknownNameError
+
+from .laws import khatib_classical, pointwise_optimal
+from .metrics import NAMED, get_metric
+from .velocity import EPS_RATE, LAMBDA_MAX_RATE, damped_least_squares, pseudoinverse_rate, resolved_velocity
+
+
+@dataclasses.dataclass
+class Case:
+    """One random test case on ``robot``.
+
+    Attributes:
+        robot: :class:`robots.Robot`.
+        snap: :class:`robots.Snapshot` at a random state within limits.
+        xdd_ref: random desired task acceleration [m/s^2], shape (m,), entries ~ N(0, 1).
+        u1: random null-space preference [N m], shape (n,), entries ~ N(0, 5^2).
+        N: a random SPD metric, shape (n, n) (for the custom-metric cases).
+        rng: ``numpy.random.Generator`` for perturbations.
+    """
+
+    robot: object
+    snap: object
+    xdd_ref: np.ndarray
+    u1: np.ndarray
+    N: np.ndarray
+    rng: np.random.Generator
+
+
+def make_case(robot, rng) -> Case:
+    """A random :class:`Case` from ``rng`` (a seed or ``numpy.random.Generator``)."""
+    rng = np.random.default_rng(rng)
+    q, v = robot.random_state(rng)
+    snap = robot.kinematics(q, v)
+    n, m = robot.nv, robot.m
+    X = rng.normal(size=(n, n))
+    return Case(robot, snap, rng.normal(size=m), 5.0 * rng.normal(size=n), X @ X.T + n * np.eye(n), rng)
+
+
+@dataclasses.dataclass(frozen=True)
+class Identity:
+    """A registered identity: ``check(case) -> residual`` must stay ``<= tol``."""
+
+    check: Callable[[Case], float]
+    tol: float
+    doc: str
+
+
+IDENTITIES: dict[str, Identity] = {}
+"""Registry of the identities (name -> :class:`Identity`), in the order of the spec."""
+
+
+def identity(name: str, tol: float, doc: str):
+    """Decorator registering ``check(case) -> float`` as identity ``name`` with tolerance ``tol``."""
+
+    def register(check):
+        IDENTITIES[name] = Identity(check, tol, doc)
+        return check
+
+    return register
+
+
+def relative(a, b) -> float:
+    """``||a - b|| / max(||b||, 1e-300)`` (Euclidean / Frobenius)."""
+    return float(np.linalg.norm(np.asarray(a) - b) / max(np.linalg.norm(b), 1e-300))
+
+
+# ---- oracles (independent closed forms; slow on purpose) -----------------------------------
+
+
+def task_matrices(case: Case):
+    """``(A~, b~) = (J M^-1, xdd_ref - Jdot v + J M^-1 h)`` by explicit ``inv(M)``."""
+    s = case.snap
+    Minv = np.linalg.inv(s.M)
+    At = s.J @ Minv
+    return At, case.xdd_ref - s.Jdot_v + At @ s.h
+
+
+def law_with_root(At, bt, Ninv_half, u1) -> np.ndarray:
+    r"""``u = u1 + R (A~ R)^+ (b~ - A~ u1)`` for a factor ``R R^T = N^{-1}`` (spec (2.3))."""
+    return u1 + Ninv_half @ np.linalg.pinv(At @ Ninv_half) @ (bt - At @ u1)
+
+
+def metric_matrix(case: Case, metric) -> np.ndarray:
+    """N as a matrix: a named metric's, or ``case.N`` for ``"custom"``."""
+    return case.N if metric == "custom" else get_metric(metric).matrix(case.snap)
+
+
+def metric_arg(case: Case, metric):
+    """What :func:`pointwise_optimal` takes for ``metric`` (``case.N`` for ``"custom"``)."""
+    return case.N if metric == "custom" else metric
+
+
+METRICS = (*NAMED, "custom")
+"""Metrics every metric-wise identity runs over."""
+
+
+# ---- checks 1-7 -----------------------------------------------------------------------------
+
+
+@identity("khatib_equivalence", 1e-10, "check 1: general law, N = M^-1 == Khatib's classical form (relative)")
+def _khatib(case: Case) -> float:
+    u = pointwise_optimal(case.snap, case.xdd_ref, "khatib", case.u1).u
+    return relative(u, khatib_classical(case.snap, case.xdd_ref, case.u1))
+
+
+@identity("hsu_equivalence", 1e-10, "check 2: N = M^-2, u1 = M qdd0 + h == M[J^+(xdd-Jdv) + (I-J^+J)qdd0] + h")
+def _hsu(case: Case) -> float:
+    s = case.snap
+    qdd0 = case.u1  # any joint acceleration [rad/s^2] serves as the posture acceleration
+    Jp = np.linalg.pinv(s.J)
+    oracle = s.M @ (Jp @ (case.xdd_ref - s.Jdot_v) + (np.eye(len(s.q)) - Jp @ s.J) @ qdd0) + s.h
+    return relative(pointwise_optimal(s, case.xdd_ref, "resolved_acceleration", s.M @ qdd0 + s.h).u, oracle)
+
+
+@identity("min_torque_equivalence", 1e-10, "check 3: N = I == (JM^-1)^+ b~ + (I - (JM^-1)^+ JM^-1) u1")
+def _min_torque(case: Case) -> float:
+    At, bt = task_matrices(case)
+    P = np.linalg.pinv(At)
+    oracle = P @ bt + (np.eye(len(case.u1)) - P @ At) @ case.u1
+    return relative(pointwise_optimal(case.snap, case.xdd_ref, "min_torque", case.u1).u, oracle)
+
+
+@identity("sqrt_invariance", 1e-10, "check 4: sqrtm(N)^-1, chol(N^-1) and root-free forms agree, every metric")
+def _sqrt_invariance(case: Case) -> float:
+    At, bt = task_matrices(case)
+    worst = 0.0
+    for metric in METRICS:
+        N = metric_matrix(case, metric)
+        root_free = pointwise_optimal(case.snap, case.xdd_ref, metric_arg(case, metric), case.u1).u
+        sq = np.real(scipy.linalg.sqrtm(N))
+        via_sqrtm = law_with_root(At, bt, np.linalg.inv(sq), case.u1)
+        via_chol = law_with_root(At, bt, np.linalg.cholesky(np.linalg.inv(N)), case.u1)
+        worst = max(worst, relative(via_sqrtm, root_free), relative(via_chol, root_free))
+    return worst
+
+
+@identity("constraint_aba", 1e-9, "check 5: ||J aba(q, v, u) + Jdot v - xdd_ref|| [m/s^2], every metric")
+def _constraint_aba(case: Case) -> float:
+    r, s = case.robot, case.snap
+    worst = 0.0
+    for metric in METRICS:
+        u = pointwise_optimal(s, case.xdd_ref, metric_arg(case, metric), case.u1).u
+        qdd = pin.aba(r.model, r.model.createData(), s.q, s.v, u)
+        worst = max(worst, float(np.linalg.norm(s.J @ qdd + s.Jdot_v - case.xdd_ref)))
+    return worst
+
+
+@identity("constraint_mujoco", 1e-6, "check 5: MuJoCo's measured J qacc + Jdot v == xdd_ref (relative), every metric")
+def _constraint_mujoco(case: Case) -> float:
+    from robots.simulation import Simulation
+
+    s = case.snap
+    sim = Simulation(case.robot)
+    worst = 0.0
+    for metric in METRICS:
+        u = pointwise_optimal(s, case.xdd_ref, metric_arg(case, metric), case.u1).u
+        sim.reset(s.q, s.v)
+        sim.step(u)
+        worst = max(worst, relative(s.J @ sim.qacc + s.Jdot_v, case.xdd_ref))
+    return worst
+
+
+@identity("pointwise_optimality", 1e-10, "check 6: cost(u* + d) >= cost(u*) for random d in ker(J M^-1) (relative)")
+def _optimality(case: Case) -> float:
+    r"""Worst relative decrease of ``(u - u1)^T N (u - u1)`` over 20 random null-space ``d``
+    scaled like ``u* - u1``; also the first-order term ``2 d^T N (u* - u1)``, which must vanish."""
+    At, _ = task_matrices(case)
+    basis = scipy.linalg.null_space(At)
+    worst = 0.0
+    for metric in METRICS:
+        N = metric_matrix(case, metric)
+        e = pointwise_optimal(case.snap, case.xdd_ref, metric_arg(case, metric), case.u1).u - case.u1
+        c0 = e @ N @ e
+        for _ in range(20):
+            d = basis @ case.rng.normal(size=basis.shape[1])
+            d *= np.linalg.norm(e) / np.linalg.norm(d)
+            decrease = c0 - (e + d) @ N @ (e + d)
+            first_order = abs(2 * d @ N @ e) / max(np.sqrt(c0 * (d @ N @ d)), 1e-300)
+            worst = max(worst, decrease / c0, first_order)
+    return worst
+
+
+@identity("nullspace_purity", 1e-10, "check 7: ||J M^-1 u_ns|| / (||J M^-1|| ||u_ns||), projected u1, every metric")
+def _purity(case: Case) -> float:
+    """``u_ns`` = the law with ``u1`` minus the law without: the projected ``u1`` term."""
+    At, _ = task_matrices(case)
+    s, worst, scale = case.snap, 0.0, np.linalg.norm(At, 2)
+    for metric in METRICS:
+        N = metric_arg(case, metric)
+        u_ns = pointwise_optimal(s, case.xdd_ref, N, case.u1).u - pointwise_optimal(s, case.xdd_ref, N).u
+        worst = max(worst, float(np.linalg.norm(At @ u_ns) / max(scale * np.linalg.norm(u_ns), 1e-300)))
+    return worst
+
+
+# ---- check 11: resolved velocity ------------------------------------------------------------
+
+
+def _rate_case(case: Case):
+    """A random task velocity [m/s] and null-space velocity [rad/s] for the rate identities."""
+    return case.rng.normal(size=case.robot.m), case.rng.normal(size=case.robot.nv)
+
+
+@identity("rmrc_pseudoinverse", 1e-10, "check 11: W = I law == J^+ xd + (I - J^+ J) qd0 (relative)")
+def _rmrc_pinv(case: Case) -> float:
+    xd, qd0 = _rate_case(case)
+    J = case.snap.J
+    Jp = np.linalg.pinv(J)
+    oracle = Jp @ xd + (np.eye(len(qd0)) - Jp @ J) @ qd0
+    return relative(resolved_velocity(case.snap, xd, "identity", qd0).qd, oracle)
+
+
+@identity("rmrc_inertia_weighted", 1e-10, "check 11: W = M law == Jbar xd + (I - Jbar J) qd0, Jbar = M^-1 J^T Lambda")
+def _rmrc_inertia(case: Case) -> float:
+    xd, qd0 = _rate_case(case)
+    s = case.snap
+    Minv = np.linalg.inv(s.M)
+    Jbar = Minv @ s.J.T @ np.linalg.inv(s.J @ Minv @ s.J.T)
+    oracle = Jbar @ xd + (np.eye(len(qd0)) - Jbar @ s.J) @ qd0
+    return relative(resolved_velocity(s, xd, "inertia", qd0).qd, oracle)
+
+
+@identity("dls_zero_damping", 1e-10, "check 11: DLS with lambda = 0 == J^+ xd away from singularities (relative)")
+def _dls_zero(case: Case) -> float:
+    xd, _ = _rate_case(case)
+    return relative(damped_least_squares(case.snap.J, xd, 0.0).qd, np.linalg.pinv(case.snap.J) @ xd)
+
+
+@identity("dls_bounded", 1.0, "check 11: variable-damping ||qd|| * 2 lambda_max / ||xd|| at a rank-deficient J")
+def _dls_bounded(case: Case) -> float:
+    """The robot's J with its smallest singular value set to 1e-12 (an exact singularity); the
+    DLS bound ``||qd|| <= ||xd|| / (2 lambda)`` must hold, so the ratio is <= 1."""
+    xd, _ = _rate_case(case)
+    U, sig, Vt = np.linalg.svd(case.snap.J, full_matrices=False)
+    sig[-1] = 1e-12
+    J = (U * sig) @ Vt
+    xd = xd + 10 * U[:, -1]  # push hard along the lost direction
+    cmd = pseudoinverse_rate(J, xd)
+    if cmd.damping < LAMBDA_MAX_RATE**2 * (1 - (1e-12 / EPS_RATE) ** 2) * (1 - 1e-12):
+        return np.inf  # the variable damping did not engage
+    return float(np.linalg.norm(cmd.qd) * 2 * LAMBDA_MAX_RATE / np.linalg.norm(xd))
+
+
+def identity_residuals(robot, n_states: int = 20, seed=0, names=None) -> dict:
+    """The worst residual of each identity over ``n_states`` random cases.
+
+    Args:
+        robot: :class:`robots.Robot`.
+        n_states: random states (>= 1).
+        seed: int or ``numpy.random.Generator``.
+        names: identities to run (default all of :data:`IDENTITIES`).
+
+    Returns:
+        ``{name: {"value": worst residual, "tol": tolerance, "ok": value <= tol}}``.
+    """
+    if n_states < 1:
+        raise InvalidValueError(f"n_states: expected >= 1, got {n_states}")
+    names = list(IDENTITIES) if names is None else list(names)
+    unknown = [n for n in names if n not in IDENTITIES]
+    if unknown:
+        raise UnknownNameError("identity", unknown[0], IDENTITIES)
+    rng = np.random.default_rng(seed)
+    cases = [make_case(robot, rng) for _ in range(n_states)]
+    out = {}
+    for name in names:
+        ident = IDENTITIES[name]
+        value = max(ident.check(c) for c in cases)
+        out[name] = {"value": value, "tol": ident.tol, "ok": bool(value <= ident.tol)}
+    return out

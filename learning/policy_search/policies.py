@@ -37,7 +37,10 @@ def _rng(seed) -> np.random.Generator:
 
 
 def _positive(value, shape, name: str) -> np.ndarray:
-    arr = as_array(np.broadcast_to(np.asarray(value, dtype=float), shape), shape, name)
+    """``value`` (a scalar broadcasts) as a read-only array of ``shape`` with every entry > 0."""
+    if np.ndim(value) == 0:
+        value = np.full(shape, value, dtype=float)
+    arr = as_array(value, shape, name)
     if np.any(arr <= 0.0):
         raise InvalidValueError(f"{name}: expected values > 0, got min {arr.min():g}")
     return readonly(arr)

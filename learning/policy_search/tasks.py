@@ -20,9 +20,52 @@ from robots.checks import as_array
 from robots.errors import UnknownNameError
 
 from .dmp import DMP
-from .estimators import METHODS, Update, make_method
+from .estimators import ENAC, ERWR, METHODS, FiniteDifference, PoWER, Update, make_method
 from .policies import GaussianLinearPolicy, GaussianParameterPolicy, Policy, _rng
 from .samples import Samples
+
+
+@dataclass(frozen=True)
+class Settings:
+    """The set-up of every method on one task (hand-tuned on a few seeds, then fixed).
+
+    Attributes:
+        sigma: per-step exploration std of REINFORCE, GPOMDP, eNAC, eRWR [action units].
+        batch_size: rollouts per gradient estimate (FD, REINFORCE, GPOMDP, eNAC).
+        vanilla_rate: normalised (Euclidean) step length of FD, REINFORCE and GPOMDP [theta units].
+        natural_rate: Fisher-normalised step length of eNAC (``sqrt(dtheta^T F dtheta)``).
+        fd_delta: std of the finite-difference perturbations [theta units].
+        power_variance: PoWER's initial exploration variance per parameter [theta units^2];
+            bounded to ``power_bounds`` times it (sample code: 0.1 and 10).
+        n_best: rollouts reused by PoWER's mean and eRWR (sample code: 10); PoWER's variance uses 100.
+    """
+
+    sigma: float
+    batch_size: int
+    vanilla_rate: float
+    natural_rate: float
+    fd_delta: float
+    power_variance: float
+    power_bounds: tuple[float, float] = (0.1, 10.0)
+    n_best: int = 10
+
+
+def configure(method: str, theta0: np.ndarray, s: Settings) -> tuple[Policy, Update]:
+    """The starting policy and the update of ``method`` under the settings ``s``."""
+    if method not in METHODS:
+        raise UnknownNameError("method", method, METHODS)
+    if method == "power":
+        lo, hi = s.power_bounds
+        bounds = (lo * s.power_variance, hi * s.power_variance)
+        return GaussianParameterPolicy(theta0, s.power_variance), PoWER(s.n_best, 100, True, bounds)
+    if method == "fd":
+        return GaussianParameterPolicy(theta0, s.fd_delta**2), FiniteDifference(s.batch_size, s.vanilla_rate)
+    policy = GaussianLinearPolicy(theta0, s.sigma)
+    if method == "erwr":
+        return policy, ERWR(s.n_best)
+    if method == "enac":
+        return policy, ENAC(s.batch_size, s.natural_rate)
+    return policy, make_method(method, batch_size=s.batch_size, learning_rate=s.vanilla_rate)
 
 
 class Task(ABC):
@@ -44,13 +87,11 @@ class Task(ABC):
     def evaluate(self, theta: np.ndarray) -> float:
         """Return of the mean policy ``theta`` without exploration."""
 
-    @abstractmethod
-    def setup(self, method: str) -> tuple[Policy, Update]:
-        """Starting policy and configured update for ``method`` (one of :data:`METHODS`)."""
+    settings: Settings
 
-    def _check(self, method: str) -> None:
-        if method not in METHODS:
-            raise UnknownNameError("method", method, METHODS)
+    def setup(self, method: str) -> tuple[Policy, Update]:
+        """Starting policy (mean ``theta0``) and configured update for ``method`` (of :data:`METHODS`)."""
+        return configure(method, self.theta0, self.settings)
 
 
 def _block_features(basis: np.ndarray, scale: np.ndarray) -> np.ndarray:
@@ -123,25 +164,12 @@ class Dmp1dTask(PrimitiveTask):
     """
 
     name: str = "dmp1d"
+    # PoWER: the sample code's variance 4000 and bounds; the others tuned on seeds 0-2
+    settings: Settings = Settings(sigma=50.0, batch_size=20, vanilla_rate=10.0, natural_rate=1.0, fd_delta=10.0,
+                                  power_variance=4000.0)  # fmt: skip
 
     def rewards(self, traj):
         return np.exp(-np.abs(self.goal[0] - traj.y[:, 1:, 0])) / self.horizon
-
-    def setup(self, method):
-        self._check(method)
-        # method: (policy, hyperparameters); tuned by hand on seeds outside the benchmark's
-        var0 = 4000.0  # PoWER sample code: initial variance per weight
-        table = {
-            "power": (GaussianParameterPolicy(self.theta0, var0),
-                      dict(n_best=10, n_best_variance=100, variance_bounds=(0.1 * var0, 10 * var0))),
-            "fd": (GaussianParameterPolicy(self.theta0, 10.0**2), dict(batch_size=20, learning_rate=10.0)),
-            "reinforce": (GaussianLinearPolicy(self.theta0, 50.0), dict(batch_size=20, learning_rate=10.0)),
-            "gpomdp": (GaussianLinearPolicy(self.theta0, 50.0), dict(batch_size=20, learning_rate=10.0)),
-            "enac": (GaussianLinearPolicy(self.theta0, 50.0), dict(batch_size=20, learning_rate=0.5)),
-            "erwr": (GaussianLinearPolicy(self.theta0, 50.0), dict(n_best=10)),
-        }  # fmt: skip
-        policy, hyper = table[method]
-        return policy, make_method(method, **hyper)
 
 
 def minimum_jerk(y0, goal, duration: float, dt: float) -> np.ndarray:
@@ -164,6 +192,8 @@ class ViaPointTask(PrimitiveTask):
     via_time: float = 0.5  # [s]
     alpha: float = 10.0  # [1/m^2]
     dt: float = 0.01  # [s]
+    settings: Settings = Settings(sigma=50.0, batch_size=25, vanilla_rate=10.0, natural_rate=1.0, fd_delta=5.0,
+                                  power_variance=400.0)  # fmt: skip
 
     def __post_init__(self) -> None:
         self.dmp = DMP(n_dofs=2, n_bases=10)
@@ -177,21 +207,6 @@ class ViaPointTask(PrimitiveTask):
         r = np.zeros((traj.y.shape[0], self.horizon))
         r[:, k - 1] = np.exp(-self.alpha * np.sum((traj.y[:, k] - self.via_point) ** 2, axis=-1))
         return r
-
-    def setup(self, method):
-        self._check(method)
-        var0 = 400.0
-        table = {
-            "power": (GaussianParameterPolicy(self.theta0, var0),
-                      dict(n_best=10, n_best_variance=100, variance_bounds=(0.1 * var0, 10 * var0))),
-            "fd": (GaussianParameterPolicy(self.theta0, 5.0**2), dict(batch_size=25, learning_rate=10.0)),
-            "reinforce": (GaussianLinearPolicy(self.theta0, 50.0), dict(batch_size=25, learning_rate=10.0)),
-            "gpomdp": (GaussianLinearPolicy(self.theta0, 50.0), dict(batch_size=25, learning_rate=10.0)),
-            "enac": (GaussianLinearPolicy(self.theta0, 50.0), dict(batch_size=25, learning_rate=0.5)),
-            "erwr": (GaussianLinearPolicy(self.theta0, 50.0), dict(n_best=10)),
-        }  # fmt: skip
-        policy, hyper = table[method]
-        return policy, make_method(method, **hyper)
 
 
 @dataclass
@@ -230,8 +245,9 @@ class LQRTask(Task):
     S0: np.ndarray = field(default_factory=lambda: np.diag([0.01, 0.01]))
     horizon: int = 30
     gamma: float = 1.0
-    sigma: float = 0.5  # [action units] exploration of the per-step policies
-    temperature: float = 2.0  # [return units] of the EM transformation
+    temperature: float = 5.0  # [return units] of the EM transformation
+    settings: Settings = Settings(sigma=0.5, batch_size=20, vanilla_rate=0.2, natural_rate=1.0, fd_delta=0.1,
+                                  power_variance=16.0, power_bounds=(0.01, 10.0))  # fmt: skip
     theta0: np.ndarray | None = None
     name: str = "lqr"
 
@@ -328,21 +344,6 @@ class LQRTask(Task):
 
     def evaluate(self, theta):
         return self.expected_return(theta, 0.0)
-
-    def setup(self, method):
-        self._check(method)
-        var0 = 1.0
-        table = {
-            "power": (GaussianParameterPolicy(self.theta0, var0),
-                      dict(n_best=10, n_best_variance=100, variance_bounds=(1e-4 * var0, 10 * var0))),
-            "fd": (GaussianParameterPolicy(self.theta0, 0.1**2), dict(batch_size=10, learning_rate=0.2)),
-            "reinforce": (GaussianLinearPolicy(self.theta0, self.sigma), dict(batch_size=20, learning_rate=0.2)),
-            "gpomdp": (GaussianLinearPolicy(self.theta0, self.sigma), dict(batch_size=20, learning_rate=0.2)),
-            "enac": (GaussianLinearPolicy(self.theta0, self.sigma), dict(batch_size=20, learning_rate=0.2)),
-            "erwr": (GaussianLinearPolicy(self.theta0, self.sigma), dict(n_best=10)),
-        }  # fmt: skip
-        policy, hyper = table[method]
-        return policy, make_method(method, **hyper)
 
 
 TASKS = ("dmp1d", "viapoint", "lqr")

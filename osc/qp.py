@@ -95,6 +95,12 @@ EPS = 1e-6
 solution exact to round-off whenever it identifies the active set)."""
 ACTIVE_TOL = 1e-7
 """A bound is reported active within this relative distance of it."""
+ACCEPT_TOL = 1e-3
+"""Bound tolerance [N m, rad/s^2] of an inexact soft solution (see ``QPLaw._meets_bounds``)."""
+POSITION_MARGIN = 1e-4
+"""The QP keeps joints this far [rad] inside their position limits (absorbs solver tolerance)."""
+SPEED_MARGIN = 1e-3
+"""... and below ``(1 - SPEED_MARGIN) v_max`` (dimensionless)."""
 VIOLATION_RTOL = 1e-9
 """A speed counts as over its limit beyond ``v_max (1 + VIOLATION_RTOL)``: the bound holds to the
 solver's round-off, not to the last bit."""
@@ -252,7 +258,9 @@ class QPData(NamedTuple):
 
 
 class Raw(NamedTuple):
-    """What a back end returns: ``x`` (n,) or None, ``ok``, ``status``, ``iterations``."""
+    """What a back end returns: a finite candidate ``x`` (n,) or None, ``ok`` (solved to
+    tolerance), ``status``, ``iterations``. A candidate that is not ``ok`` may still be
+    accepted at the soft levels if it meets the bounds (:meth:`QPLaw.__call__`)."""
 
     x: np.ndarray | None
     ok: bool
@@ -302,6 +310,7 @@ class PersistentOSQP:
         self._prob = osqp.OSQP(algebra="builtin")
         lo = np.r_[np.zeros(m), -np.ones(n), -np.full(n, 10.0)]
         self._prob.setup(P, np.zeros(n), A, lo, -lo, **self.settings)
+        self._polishing = self.settings["polishing"]
         self._shape = (n, m)
 
     def solve(self, data: QPData, level: str) -> Raw:
@@ -312,6 +321,12 @@ class PersistentOSQP:
             P, q, tl, tu = data.P, data.q, data.bt, data.bt
         else:
             (P, q), tl, tu = soft_cost(data, SOFT_WEIGHT), -self._inf, self._inf
+        polish = level == HARD and self.settings["polishing"]
+        if polish != self._polishing:
+            # OSQP prints "Polishing not needed" to C stdout (whatever `verbose`) when no bound is
+            # active, which happens at the soft levels; their solution is kept at eps accuracy
+            self._prob.update_settings(polishing=polish)
+            self._polishing = polish
         cl, cu = (data.cl, data.cu) if level != SOFT_TORQUE_ONLY else (-self._inf_n, self._inf_n)
         self._ax[:, :m] = data.At.T
         self._ax[:, m + 1 :] = data.C.T
@@ -329,8 +344,8 @@ class PersistentOSQP:
             solver.update_data_mat(P_x=Px, P_i=None, A_x=Ax, A_i=None)
             solver.solve()
             info, x = solver.info, solver.solution.x
-        ok = info.status_val == 1 and bool(np.isfinite(x).all())  # 1 == OSQP_SOLVED
-        return Raw(np.array(x) if ok else None, ok, info.status, int(info.iter))
+        finite = bool(np.isfinite(x).all())
+        return Raw(np.array(x) if finite else None, finite and info.status_val == 1, info.status, int(info.iter))
 
 
 class QpsolversBackend:
@@ -357,15 +372,19 @@ class QpsolversBackend:
         if level == HARD:
             A, b = data.At, data.bt
         problem = qpsolvers.Problem(0.5 * (P + P.T), q, G, h, A, b, data.lb, data.ub)
+        settings = self.settings
+        if level != HARD and "polishing" in settings:  # see PersistentOSQP.solve
+            settings = {**settings, "polishing": False}
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # the status goes into the result instead
             try:
-                sol = qpsolvers.solve_problem(problem, solver=self.solver, **self.settings)
+                sol = qpsolvers.solve_problem(problem, solver=self.solver, **settings)
             except Exception as exc:  # a solver error on an infeasible problem is a status, not a crash
                 return Raw(None, False, f"error: {type(exc).__name__}: {exc}", 0)
         x = sol.x
-        ok = bool(sol.found) and x is not None and x.shape == (n,) and bool(np.isfinite(x).all())
-        return Raw(np.array(x, dtype=float) if ok else None, ok, "solved" if ok else "not solved", 0)
+        finite = x is not None and np.shape(x) == (n,) and bool(np.isfinite(x).all())
+        ok = finite and bool(sol.found)
+        return Raw(np.array(x, dtype=float) if finite else None, ok, "solved" if ok else "not solved", 0)
 
 
 def make_backend(solver: str | None = None, **settings):
@@ -399,6 +418,8 @@ class QPLaw:
         self.limits = limits
         self._tol_u = ACTIVE_TOL * (limits.u_hi - limits.u_lo)
         self._u_lim = np.minimum(-limits.u_lo, limits.u_hi)
+        pm = np.minimum(POSITION_MARGIN, 0.25 * (limits.q_max - limits.q_min))
+        self._joint_limits = (limits.q_min + pm, limits.q_max - pm, (1.0 - SPEED_MARGIN) * limits.v_max)
         self.metric = get_metric(metric)
         self.backend = make_backend(solver, **settings)
 
@@ -409,13 +430,22 @@ class QPLaw:
         At, bt = task_terms(snap, xdd_ref, A, Adot_v)
         N = self.metric.matrix(snap)
         D = max_deceleration(snap, self._u_lim, lim.decel_fraction)
-        a_lo, a_hi = joint_acceleration_bounds(
-            snap.q, snap.v, lim.q_min, lim.q_max, lim.v_max, D, lim.dt * lim.horizon_steps
-        )
+        a_lo, a_hi = joint_acceleration_bounds(snap.q, snap.v, *self._joint_limits, D, lim.dt * lim.horizon_steps)
         Minv_h = snap.Minv @ snap.h
         # cost (u - u1)^T N (u - u1) == 2 (1/2 u^T N u - (N u1)^T u) + const: same minimiser
         return QPData(N, -(N @ u1), At, bt, lim.u_lo, lim.u_hi, snap.Minv, a_lo + Minv_h, a_hi + Minv_h, a_lo, a_hi,
                       Minv_h)  # fmt: skip
+
+    @staticmethod
+    def _meets_bounds(x, data: QPData, level: str) -> bool:
+        """An inexact soft solution (max iterations, "solved inaccurate") is still used if it
+        meets the torque box to :data:`ACCEPT_TOL` [N m] and the joint rows to ACCEPT_TOL
+        [rad/s^2]: within the speed and position margins the bounds carry."""
+        ok = np.all(x >= data.lb - ACCEPT_TOL) and np.all(x <= data.ub + ACCEPT_TOL)
+        if level == SOFT:
+            Cx = data.C @ x
+            ok = ok and np.all(Cx >= data.cl - ACCEPT_TOL) and np.all(Cx <= data.cu + ACCEPT_TOL)
+        return bool(ok)
 
     def __call__(self, snap, xdd_ref, u1=None, A=None, Adot_v=None) -> QPCommand:
         """The :class:`QPCommand` at ``snap`` (:class:`robots.Snapshot`) for ``xdd_ref`` [m/s^2],
@@ -430,9 +460,11 @@ class QPLaw:
         raw = None
         for level in (HARD, SOFT, SOFT_TORQUE_ONLY):
             raw = self.backend.solve(data, level)
-            if raw.ok:
+            if raw.ok or (level != HARD and raw.x is not None and self._meets_bounds(raw.x, data, level)):
                 break
-        if raw.ok:  # the clip removes solver-tolerance overshoot only
+        else:
+            raw = raw._replace(ok=False, x=None)
+        if raw.x is not None:  # the clip removes solver-tolerance overshoot only
             u = np.minimum(np.maximum(raw.x, data.lb), data.ub)
             status, iters = raw.status, raw.iterations
         else:

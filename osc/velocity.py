@@ -112,6 +112,8 @@ def weighted_rate(
         Winv_JT: ``W^{-1} J^T``, shape (n, m).
         qd0: null-space preference [rad/s], shape (n,); zero if omitted.
         damping: None for variable damping (``eps``, ``lambda_max``), or a fixed ``lambda`` >= 0.
+            ``eps`` and ``lambda_max`` are in the units of ``sigma_min(J W^{-1/2})``: scaling W
+            by ``c`` scales ``sigma_min`` by ``c^{-1/2}``, so scale them with W.
     """
     n = J.shape[1]
     qd0 = np.zeros(n) if qd0 is None else as_vector(qd0, n, "qd0")

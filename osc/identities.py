@@ -268,6 +268,13 @@ def _dls_bounded(case: Case) -> float:
     return float(np.linalg.norm(cmd.qd) * 2 * LAMBDA_MAX_RATE / np.linalg.norm(xd))
 
 
+@identity("qp_vs_analytic", 1e-6, "check 8: QP law (persistent OSQP, eps 1e-9), bounds inactive == (2.3), 3 metrics")
+def _qp_vs_analytic(case: Case) -> float:
+    from .qp import analytic_agreement  # osc.qp imports the controllers; keep this module light
+
+    return analytic_agreement(case.snap, case.xdd_ref, case.u1)
+
+
 def identity_residuals(robot, n_states: int = 20, seed=0, names=None) -> dict:
     """The worst residual of each identity over ``n_states`` random cases.
 

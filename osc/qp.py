@@ -574,3 +574,30 @@ class QPOperationalSpaceController(OperationalSpaceController):
             "qp_steps": self._steps,
             "torque_limit_scale": scale,
         }
+
+
+def analytic_agreement(
+    snap, xdd_ref, u1, metrics=("khatib", "resolved_acceleration", "min_torque"), solver=None
+) -> float:
+    r"""Spec check 8: the worst relative difference ``||u_QP - u*|| / ||u*||`` over ``metrics``
+    between the QP law (loose torque bounds, the robot's joint limits; persistent OSQP at
+    ``eps = 1e-9`` unless ``solver`` names a qpsolvers solver) and the analytic law (2.3).
+
+    ``inf`` when a bound is active or the QP falls back (then the two are not meant to agree).
+    """
+    limits = QPLimits(-1e6 * np.ones(len(snap.q)), 1e6 * np.ones(len(snap.q)), *_far_joint_limits(snap))
+    settings = {"eps": 1e-9} if solver is None else {}
+    worst = 0.0
+    for metric in metrics:
+        cmd = QPLaw(limits, metric, solver, **settings)(snap, xdd_ref, u1)
+        if cmd.fallback or cmd.active_torque.any() or cmd.active_joint.any():
+            return math.inf
+        ref = pointwise_optimal(snap, xdd_ref, metric, u1).u
+        worst = max(worst, float(np.linalg.norm(cmd.u - ref) / max(np.linalg.norm(ref), 1e-300)))
+    return worst
+
+
+def _far_joint_limits(snap):
+    """Joint limits 10 rad and 100 rad/s away from ``snap``: bounds that cannot bind."""
+    q, v = np.asarray(snap.q), np.asarray(snap.v)
+    return q - 10.0, q + 10.0, np.abs(v) + 100.0

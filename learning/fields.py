@@ -1,0 +1,272 @@
+r"""Locally weighted affine models over Gaussian receptive fields (algorithms.md section 4.5, 10).
+
+A bank of K fields over an input ``z`` (the joint state ``(q, qd)``, or ``q`` alone, or any
+vector). Field k has centre ``c_k`` and diagonal metric ``D`` (``D = diag(1 / width^2)``):
+
+.. math::
+
+    w_k(z) = \exp(-\tfrac12 (z - c_k)^T D (z - c_k)),\qquad
+    \mu_k(z, s) = \theta_k^T \phi_k,\quad \phi_k = [s;\ z - c_k;\ 1]
+
+``s`` is the context the model is linear in (the task acceleration for operational-space
+control, the task velocity for a resolved-velocity learner; extra linear inputs such as ``qd``
+may be appended by the caller). Predictions blend the fields with ``w_k > w_active`` by
+normalised activation, ``mu = sum w_k mu_k / sum w_k``. A field is allocated at ``z`` when no
+field has ``w_k >= w_gen`` (RFWR/LWPR rule), initialised with the blended neighbours'
+linearisation at its centre.
+
+Each field keeps exponentially forgotten weighted sufficient statistics with activation-scaled
+forgetting ``lambda_k = 1 - (1 - lambda) w_k`` and a ridge toward its initial parameters
+(spec section 10; plain forgetting RLS winds up on periodic data):
+
+.. math::
+
+    R_k \leftarrow \lambda_k R_k + \omega_k \phi_k\phi_k^T,\quad
+    r_k \leftarrow \lambda_k r_k + \omega_k \phi_k y^T,\quad
+    \theta_k = (R_k + \rho I)^{-1}(r_k + \rho\,\theta_{0,k}),\quad \omega_k = w_k \cdot \omega
+
+Only the active fields are touched in a step; centres live in one array and activations are
+computed in one vectorised pass, so the cost of a step depends on the number of active fields,
+not on K.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from robots.checks import as_array, as_vector
+from robots.errors import InvalidValueError, ModelFileError, ShapeError
+
+from .rwr import solve_normal
+
+
+class Local(NamedTuple):
+    """The active fields at one input ``z`` and the blended affine model there.
+
+    Attributes:
+        idx: indices of the active fields, shape (k,).
+        w: their activations, shape (k,).
+        dz: ``z - c_k`` for each, shape (k, dz).
+        A: blended context coefficients, ``mu = A s + b``, shape (n_out, n_ctx).
+        b: blended offset at ``z``, shape (n_out,).
+        allocated: whether a field was allocated for this ``z``.
+    """
+
+    idx: np.ndarray
+    w: np.ndarray
+    dz: np.ndarray
+    A: np.ndarray
+    b: np.ndarray
+    allocated: bool
+
+    def predict(self, s: np.ndarray) -> np.ndarray:
+        """Blended prediction ``A s + b``, shape (n_out,), for context ``s`` (n_ctx,)."""
+        return self.A @ s + self.b
+
+
+class ReceptiveFields:
+    r"""A growing bank of locally weighted affine models (see the module docstring).
+
+    Args:
+        widths: field widths along each input coordinate, shape (dz,) or scalar; ``D = diag(widths^-2)``.
+        n_ctx: context dimension (the model is linear in it).
+        n_out: output dimension.
+        w_gen: allocate a field when no activation reaches this (0 < w_gen < 1).
+        w_active: fields with activation above this are blended and updated.
+        forgetting: ``lambda`` in (0, 1]; the per-step forgetting of a field is ``1 - (1 - lambda) w_k``.
+        ridge: ``rho >= 0`` toward each field's initial parameters.
+        capacity: initial array capacity (it doubles as needed).
+
+    Learned attributes: ``centres_`` (K, dz), ``theta_`` (K, d, n_out), ``n_fields_``.
+    """
+
+    def __init__(
+        self,
+        widths,
+        n_ctx: int,
+        n_out: int,
+        w_gen: float = 0.3,
+        w_active: float = 1e-3,
+        forgetting: float = 0.999,
+        ridge: float = 1e-2,
+        capacity: int = 64,
+    ) -> None:
+        self.widths = widths
+        self.n_ctx = n_ctx
+        self.n_out = n_out
+        self.w_gen = w_gen
+        self.w_active = w_active
+        self.forgetting = forgetting
+        self.ridge = ridge
+        self.capacity = capacity
+        self._setup()
+
+    def _setup(self) -> None:
+        widths = np.atleast_1d(np.asarray(self.widths, dtype=float))
+        if widths.ndim != 1 or not np.all(np.isfinite(widths)) or np.any(widths <= 0):
+            raise InvalidValueError(f"widths: expected finite values > 0, got {self.widths}")
+        if not (0 < self.w_active < self.w_gen < 1):
+            raise InvalidValueError(f"expected 0 < w_active < w_gen < 1, got {self.w_active}, {self.w_gen}")
+        if not 0 < self.forgetting <= 1 or self.ridge < 0:
+            raise InvalidValueError(f"expected 0 < forgetting <= 1 and ridge >= 0, got {self.forgetting}, {self.ridge}")
+        if self.n_ctx < 0 or self.n_out < 1:
+            raise InvalidValueError(f"expected n_ctx >= 0 and n_out >= 1, got {self.n_ctx}, {self.n_out}")
+        self.n_z = len(widths)
+        self.D_ = 1.0 / widths**2
+        self.n_features = self.n_ctx + self.n_z + 1
+        self.n_fields_ = 0
+        self._alloc(max(int(self.capacity), 1))
+
+    def _alloc(self, cap: int) -> None:
+        d, o, K = self.n_features, self.n_out, self.n_fields_
+        new = {
+            "centres_": np.zeros((cap, self.n_z)),
+            "theta_": np.zeros((cap, d, o)),
+            "theta0_": np.zeros((cap, d, o)),
+            "R_": np.zeros((cap, d, d)),
+            "r_": np.zeros((cap, d, o)),
+            "n_updates_": np.zeros(cap),
+        }
+        for key, arr in new.items():
+            if K:
+                arr[:K] = self.__dict__[f"_{key}"][:K]
+            self.__dict__[f"_{key}"] = arr
+
+    # learned state, trimmed to the allocated fields (views: cheap, and read-only to callers)
+    centres_ = property(lambda self: _ro(self._centres_[: self.n_fields_]))
+    theta_ = property(lambda self: _ro(self._theta_[: self.n_fields_]))
+    n_updates_ = property(lambda self: _ro(self._n_updates_[: self.n_fields_]))
+
+    def activations(self, z) -> np.ndarray:
+        """``w_k(z)`` of every field, shape (K,)."""
+        z = as_vector(z, self.n_z, "z")
+        return self._activations(z)[0]
+
+    def _activations(self, z):
+        dz = z - self._centres_[: self.n_fields_]
+        return np.exp(-0.5 * ((dz * dz) @ self.D_)), dz
+
+    def locate(self, z, allocate: bool = True) -> Local:
+        """The active fields at ``z`` (allocating one first if none reaches ``w_gen``) and the
+        blended affine model there. ``z`` shape (dz,)."""
+        z = as_vector(z, self.n_z, "z")
+        w, dz = self._activations(z)
+        allocated = False
+        if allocate and (self.n_fields_ == 0 or w.max() < self.w_gen):
+            self._add_field(z, self._blend(w, dz))
+            w, dz = self._activations(z)
+            allocated = True
+        idx = np.flatnonzero(w > self.w_active)
+        A, b, _ = self._blend(w, dz, idx)
+        return Local(idx, w[idx], dz[idx], A, b, allocated)
+
+    def _blend(self, w, dz, idx=None):
+        """Blended (A, b, B): ``mu = A s + b`` at this z; ``B`` the blended z-slopes."""
+        m, nz = self.n_ctx, self.n_z
+        if idx is None:
+            idx = np.flatnonzero(w > self.w_active)
+        if len(idx) == 0:
+            return np.zeros((self.n_out, m)), np.zeros(self.n_out), np.zeros((self.n_out, nz))
+        wn = w[idx] / w[idx].sum()
+        th = self._theta_[idx]  # (k, d, o)
+        offs = np.einsum("kj,kjo->ko", dz[idx], th[:, m : m + nz]) + th[:, -1]
+        A = np.einsum("k,kjo->oj", wn, th[:, :m])
+        B = np.einsum("k,kjo->oj", wn, th[:, m : m + nz])
+        return A, wn @ offs, B
+
+    def _add_field(self, z, blend) -> None:
+        if self.n_fields_ == len(self._centres_):
+            self._alloc(2 * len(self._centres_))
+        A, b, B = blend
+        k = self.n_fields_
+        theta0 = np.concatenate([A.T, B.T, b[None, :]], axis=0)
+        self._centres_[k] = z
+        self._theta_[k] = theta0
+        self._theta0_[k] = theta0
+        self._R_[k] = 0.0
+        self._r_[k] = 0.0
+        self._n_updates_[k] = 0
+        self.n_fields_ += 1
+
+    def predict(self, z, s) -> np.ndarray:
+        """Blended prediction ``mu(z, s)``, shape (n_out,); no allocation, no update.
+        Zero where no field is active."""
+        return self.locate(z, allocate=False).predict(as_vector(s, self.n_ctx, "s"))
+
+    def update(self, local: Local, s, y, weight: float = 1.0) -> None:
+        """Update the active fields of ``local`` with the sample ``(s, y)`` and weight ``omega``.
+
+        Args:
+            local: from :meth:`locate` at the sample's ``z``.
+            s: context, shape (n_ctx,).
+            y: target output, shape (n_out,).
+            weight: the sample weight ``omega >= 0`` (e.g. a transformed reward).
+        """
+        idx = local.idx
+        if len(idx) == 0 or weight <= 0:
+            return
+        k = len(idx)
+        phi = np.empty((k, self.n_features))
+        phi[:, : self.n_ctx] = s
+        phi[:, self.n_ctx : -1] = local.dz
+        phi[:, -1] = 1.0
+        om = weight * local.w
+        lam = 1.0 - (1.0 - self.forgetting) * local.w
+        R = lam[:, None, None] * self._R_[idx] + om[:, None, None] * (phi[:, :, None] * phi[:, None, :])
+        r = lam[:, None, None] * self._r_[idx] + om[:, None, None] * (phi[:, :, None] * y[None, None, :])
+        self._R_[idx], self._r_[idx] = R, r
+        self._theta_[idx] = solve_normal(R, r, self.ridge, self._theta0_[idx])
+        self._n_updates_[idx] += 1
+
+    # -- persistence ---------------------------------------------------------------------------
+    STATE = ("centres", "theta", "theta0", "R", "r", "n_updates")
+
+    def state(self, prefix: str = "rf_") -> dict:
+        """Arrays that :meth:`from_state` restores exactly (hyperparameters included)."""
+        K = self.n_fields_
+        out = {f"{prefix}{k}": self.__dict__[f"_{k}_"][:K].copy() for k in self.STATE}
+        out[f"{prefix}widths"] = 1.0 / np.sqrt(self.D_)
+        out[f"{prefix}hyper"] = np.array(
+            [self.n_ctx, self.n_out, self.w_gen, self.w_active, self.forgetting, self.ridge], dtype=float
+        )
+        return out
+
+    @classmethod
+    def from_state(cls, arrays: dict, prefix: str = "rf_") -> ReceptiveFields:
+        """Rebuild a bank from :meth:`state`; inconsistent arrays raise ModelFileError."""
+        try:
+            n_ctx, n_out, w_gen, w_act, lam, rho = arrays[f"{prefix}hyper"].tolist()
+            bank = cls(arrays[f"{prefix}widths"], int(n_ctx), int(n_out), w_gen, w_act, lam, rho)
+            K = len(arrays[f"{prefix}centres"])
+            d, o = bank.n_features, bank.n_out
+            shapes = {
+                "centres": (K, bank.n_z),
+                "theta": (K, d, o),
+                "theta0": (K, d, o),
+                "R": (K, d, d),
+                "r": (K, d, o),
+                "n_updates": (K,),
+            }
+            vals = {k: as_array(arrays[f"{prefix}{k}"], s, f"{prefix}{k}") for k, s in shapes.items()}
+        except (KeyError, ValueError, ShapeError, InvalidValueError) as exc:
+            raise ModelFileError(f"receptive fields: inconsistent saved state ({exc})") from exc
+        bank.n_fields_ = 0
+        bank._alloc(max(K, 1))
+        for k, v in vals.items():
+            bank.__dict__[f"_{k}_"][:K] = v
+        bank.n_fields_ = K
+        return bank
+
+    def __repr__(self) -> str:
+        return (
+            f"{type(self).__name__}(widths={np.round(1 / np.sqrt(self.D_), 4).tolist()}, n_ctx={self.n_ctx}, "
+            f"n_out={self.n_out}, w_gen={self.w_gen}, fields={self.n_fields_})"
+        )
+
+
+def _ro(a: np.ndarray) -> np.ndarray:
+    a = a.view()
+    a.flags.writeable = False
+    return a

@@ -11,6 +11,7 @@ from .controllers import OperationalSpaceController
 from .laws import Command, khatib_classical, pointwise_optimal
 from .metrics import Metric, get_metric
 from .posture import ModelBasedPosture, ModelFreePosture
+from .qp import QPCommand, QPLaw, QPLimits, QPOperationalSpaceController
 from .references import (
     Circle,
     Constant,
@@ -33,6 +34,10 @@ __all__ = [
     "ModelBasedPosture",
     "ModelFreePosture",
     "OperationalSpaceController",
+    "QPCommand",
+    "QPLaw",
+    "QPLimits",
+    "QPOperationalSpaceController",
     "Target",
     "default_reference",
     "get_metric",

@@ -40,7 +40,9 @@ keep zero acceleration: ``u = h + M e_i a`` must stay in the box, so
 estimate (several joints braking at once share the torque), hence the fraction.
 
 The acceleration bounds are linear in ``u`` through ``qdd = M^{-1}(u - h)``:
-``a_lo + M^{-1} h <= M^{-1} u <= a_hi + M^{-1} h``.
+``a_lo + M^{-1} h <= M^{-1} u <= a_hi + M^{-1} h``. The QP applies them to limits pulled in by
+:data:`POSITION_MARGIN` [rad] and :data:`SPEED_MARGIN` (relative), which absorb the solver's
+tolerance, so the true limits hold to the last bit in simulation.
 
 Fallbacks (never silent, never NaN)
 -----------------------------------
@@ -52,6 +54,10 @@ Fallbacks (never silent, never NaN)
 3. ``"soft_torque_only"``: if the joint-acceleration box and the torque box are inconsistent
    (``D`` was over-estimated), (2) within the torque box only.
 4. ``"clipped"``: should a solver fail even then, the analytic law clipped to the torque box.
+
+A level is accepted when its solve reports "solved"; at the soft levels an inexact solve (maximum
+iterations, "solved inaccurate") is also accepted if it meets the bounds to :data:`ACCEPT_TOL`.
+The soft levels are solved without polishing (see :meth:`PersistentOSQP.solve`).
 
 The :class:`QPCommand` says which level ran (``fallback`` is True beyond level 1), the task
 residual, the active bounds and the solver status.
@@ -74,7 +80,6 @@ import warnings
 from typing import NamedTuple
 
 import numpy as np
-import scipy.sparse as spa
 
 from robots.checks import as_vector
 from robots.errors import InvalidValueError, UnknownNameError
@@ -287,7 +292,7 @@ class PersistentOSQP:
     def __init__(self, eps: float = EPS, max_iter: int = 4000, **settings) -> None:
         self.settings = dict(
             eps_abs=eps, eps_rel=eps, polishing=True, warm_starting=True, verbose=False, max_iter=max_iter,
-            adaptive_rho_interval=25, polish_refine_iter=3,  # fixed interval: deterministic runs
+            adaptive_rho_interval=25, polish_refine_iter=3, check_termination=5,  # fixed rho interval: deterministic
         )  # fmt: skip
         self.settings.update(settings)
         self._prob = None
@@ -295,6 +300,7 @@ class PersistentOSQP:
 
     def _setup(self, n: int, m: int) -> None:
         import osqp
+        import scipy.sparse as spa
 
         rows, cols = np.tril_indices(n)  # (rows >= cols) in row order == upper triangle in CSC order
         self._p_idx = cols * n + rows  # flat index of P[cols, rows] = P[i <= j] by column j

@@ -1,0 +1,99 @@
+"""Per-step time of the QP operational-space law (osc.qp), persistent OSQP versus rebuild.
+
+On each robot, one closed-loop run of the QP controller on the default figure-eight (Khatib
+metric, default posture, torque limits at ``TIGHT`` of nominal, so some steps bind) records the
+states; each timing then replays those states in order (so warm starts see consecutive steps).
+
+Keys per robot, all medians [us] except the ratio and counts:
+
+* ``qp_us``: snapshot + QP law, persistent native OSQP (the default path);
+* ``qp_rebuild_us``: snapshot + QP law through ``qpsolvers`` with OSQP rebuilt every call;
+* ``ratio_rebuild_over_qp``: ``qp_rebuild_us / qp_us``;
+* ``qp_daqp_us``: snapshot + QP law through ``qpsolvers`` with DAQP (if installed);
+* ``analytic_us``: snapshot + the analytic law of the same metric (the reference);
+* ``qp_controller_us``: a whole controller call ``u = c(t, q, v)`` (adds reference and posture);
+* ``active_bound_fraction``, ``fallback_fraction``: share of the replayed steps with an active
+  bound / with the soft fallback; ``osqp_iterations_median``.
+"""
+
+from __future__ import annotations
+
+import statistics
+
+import numpy as np
+
+import robots
+from osc.laws import pointwise_optimal
+from osc.posture import default_posture
+from osc.qp import QPLaw, QPOperationalSpaceController
+from osc.references import default_reference
+
+from . import median_us
+
+TIGHT = 0.5
+"""Torque limits of the recorded run and of every timed law, as a share of ``u_max``."""
+
+
+def _cycler(items):
+    k = [0]
+
+    def nxt():
+        item = items[k[0] % len(items)]
+        k[0] += 1
+        return item
+
+    return nxt
+
+
+def robot_figures(name: str, quick: bool) -> dict:
+    robot = robots.load(name)
+    ref = default_reference(robot, "figure8", period=2.0)  # faster than the default 4 s
+    posture = default_posture(robot, "khatib")
+    ctrl = QPOperationalSpaceController(robot, ref, "khatib", posture, torque_limit_scale=TIGHT)
+    log = robots.rollout(robots.Simulation(robot), ctrl, 1.0 if quick else 2.0)
+    cases = []
+    for t, q, v in zip(log.t, log.q, log.v, strict=True):
+        snap = robot.kinematics(q, v)
+        cases.append((t, q, v, ctrl.xdd_ref(t, snap), posture(snap)))
+    repeat, rebuild_repeat = (300, 60) if quick else (2000, 300)
+
+    def law_step(law):
+        nxt = _cycler(cases)
+
+        def fn():
+            _, q, v, xdd, u1 = nxt()
+            return law(robot.kinematics(q, v), xdd, u1)
+
+        return fn
+
+    fast = QPLaw(ctrl.limits, "khatib")
+    out = {"qp_us": median_us(law_step(fast), repeat, repeat // 10)}
+    rebuild = QPLaw(ctrl.limits, "khatib", solver="osqp")
+    out["qp_rebuild_us"] = median_us(law_step(rebuild), rebuild_repeat, rebuild_repeat // 10)
+    out["ratio_rebuild_over_qp"] = out["qp_rebuild_us"] / out["qp_us"]
+    try:
+        daqp = QPLaw(ctrl.limits, "khatib", solver="daqp")
+        out["qp_daqp_us"] = median_us(law_step(daqp), repeat, repeat // 10)
+    except robots.UnknownNameError:
+        out["qp_daqp_us"] = None
+
+    nxt = _cycler(cases)
+
+    def analytic():
+        _, q, v, xdd, u1 = nxt()
+        return pointwise_optimal(robot.kinematics(q, v), xdd, "khatib", u1)
+
+    out["analytic_us"] = median_us(analytic, repeat, repeat // 10)
+    nxt_c = _cycler(cases)
+    out["qp_controller_us"] = median_us(lambda: ctrl(*nxt_c()[:3]), repeat, repeat // 10)
+
+    cmds = [QPLaw(ctrl.limits, "khatib")(robot.kinematics(q, v), xdd, u1) for _, q, v, xdd, u1 in cases]
+    out["active_bound_fraction"] = float(np.mean([c.active_torque.any() or c.active_joint.any() for c in cmds]))
+    out["fallback_fraction"] = float(np.mean([c.fallback for c in cmds]))
+    out["osqp_iterations_median"] = statistics.median(c.iterations for c in cmds)
+    out["steps_replayed"] = len(cases)
+    return out
+
+
+def run(quick: bool = False) -> dict:
+    return {name: robot_figures(name, quick) for name in ("planar3", "panda")}

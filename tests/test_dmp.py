@@ -143,3 +143,17 @@ def test_bad_input_raises():
         DMP(n_dofs=2).fit(np.zeros((100, 3)), dt=0.01)
     with pytest.raises(ShapeError, match="noise"):
         DMP().rollout(1.0, 0.005, weights=np.zeros((1, 10)), noise=np.zeros((1, 10, 1)))
+
+
+def test_task_superposition_equals_direct_integration():
+    """The benchmark tasks integrate by superposition of unit responses; it must equal Euler."""
+    from learning.policy_search import Dmp1dTask, ViaPointTask
+
+    rng = np.random.default_rng(3)
+    for task in (Dmp1dTask(), ViaPointTask()):
+        params = task.theta0 + rng.normal(0, 50, (3, task.n_params))
+        noise = rng.normal(0, 20, (3, task.horizon, task.dmp.n_dofs))
+        for nz in (None, noise):
+            fast, slow = task.trajectories(params, nz), task.integrate(params, nz)
+            for key in ("y", "yd", "ydd", "forcing"):
+                np.testing.assert_allclose(getattr(fast, key), getattr(slow, key), rtol=1e-9, atol=1e-9)

@@ -246,9 +246,11 @@ class ERWR(Update):
     def update(self, policy: Policy, samples: Samples, rewards) -> GaussianLinearPolicy:
         self.check_policy(policy)
         idx, ret = _best(check_rewards(samples, rewards), self.n_best)
-        phi, u = samples.features[idx], samples.actions[idx]
-        a = np.einsum("e,ehnd,ehmd->nm", ret, phi, phi)
-        b = np.einsum("e,ehnd,ehd->n", ret, phi, u)
+        phi, u = samples.features[idx], samples.actions[idx]  # (E, H, n, d), (E, H, d)
+        rows = phi.transpose(0, 1, 3, 2).reshape(-1, phi.shape[2])  # one row per (e, t, action component)
+        wts = np.repeat(ret, u[0].size)
+        a = rows.T @ (wts[:, None] * rows)  # sum_j R_j sum_t Phi Phi^T
+        b = rows.T @ (wts * u.reshape(-1))  # sum_j R_j sum_t Phi u
         scale = max(np.trace(a) / a.shape[0], 1e-300)
         theta = np.linalg.solve(a + self.ridge * scale * np.eye(a.shape[0]), b)
         return policy.replace(theta=theta)

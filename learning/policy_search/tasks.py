@@ -19,7 +19,7 @@ from scipy import optimize
 from robots.checks import as_array
 from robots.errors import UnknownNameError
 
-from .dmp import DMP
+from .dmp import DMP, Trajectory
 from .estimators import ENAC, ERWR, METHODS, FiniteDifference, PoWER, Update, make_method
 from .policies import GaussianLinearPolicy, GaussianParameterPolicy, Policy, _rng
 from .samples import Samples
@@ -125,14 +125,41 @@ class PrimitiveTask(Task):
     def __post_init__(self) -> None:
         self.horizon = int(round(self.duration / self.dt))
         self.n_params = self.dmp.n_dofs * self.dmp.n_bases
+        self._responses = None
 
     def _weights(self, params: np.ndarray) -> np.ndarray:
         return params.reshape(len(params), self.dmp.n_dofs, self.dmp.n_bases)
 
-    def trajectories(self, params: np.ndarray, noise=None):
+    def integrate(self, params: np.ndarray, noise=None) -> Trajectory:
         """Integrate the primitive for each row of ``params`` (E, n); ``noise`` (E, H, d) or None."""
         w, ones = self._weights(params), np.ones(self.dmp.n_dofs)
         return self.dmp.rollout(self.duration, self.dt, weights=w, y0=self.y0, goal=self.goal, dG=ones, noise=noise)
+
+    def trajectories(self, params: np.ndarray, noise=None) -> Trajectory:
+        """:meth:`integrate`, by superposition: with a fixed start and goal the Euler recursion is
+        affine in the weights and in the forcing noise, so its responses to unit weights and unit
+        impulses (computed once by :meth:`integrate`) give every rollout as two matrix products
+        (equal to direct integration up to round-off)."""
+        if self._responses is None:
+            n, d, horizon = self.n_params, self.dmp.n_dofs, self.horizon
+            free = self.integrate(np.zeros((1, n)))
+            impulses = np.zeros((horizon * d, horizon, d))
+            impulses.reshape(horizon * d, horizon * d)[:] = np.eye(horizon * d)
+            by_w, by_u = self.integrate(np.eye(n)), self.integrate(np.zeros((horizon * d, n)), impulses)
+            fields = ("y", "yd", "ydd", "forcing")
+            self._responses = {
+                k: (getattr(free, k), getattr(by_w, k) - getattr(free, k), getattr(by_u, k) - getattr(free, k))
+                for k in fields
+            }
+            self._free = free
+        out = {}
+        for k, (base, per_w, per_u) in self._responses.items():
+            val = base + np.einsum("en,n...->e...", params, per_w)
+            if noise is not None:
+                val = val + np.einsum("eu,u...->e...", noise.reshape(len(noise), -1), per_u)
+            out[k] = val
+        scale = np.broadcast_to(self._free.scale, (len(params),) + self._free.scale.shape[1:])
+        return Trajectory(t=self._free.t, x=self._free.x, scale=scale, **out)
 
     @abstractmethod
     def rewards(self, traj) -> np.ndarray:
@@ -188,9 +215,9 @@ class ViaPointTask(PrimitiveTask):
     """
 
     name: str = "viapoint"
-    via_point: np.ndarray = field(default_factory=lambda: np.array([0.4, 0.8]))  # [m]
+    via_point: np.ndarray = field(default_factory=lambda: np.array([0.3, 0.9]))  # [m]
     via_time: float = 0.5  # [s]
-    alpha: float = 10.0  # [1/m^2]
+    alpha: float = 20.0  # [1/m^2]
     dt: float = 0.01  # [s]
     settings: Settings = Settings(sigma=50.0, batch_size=25, vanilla_rate=10.0, natural_rate=1.0, fd_delta=5.0,
                                   power_variance=400.0)  # fmt: skip

@@ -40,7 +40,7 @@ import math
 import numpy as np
 
 from osc.metrics import get_metric
-from osc.posture import ModelFreePosture
+from osc.posture import ModelFreePosture, default_posture
 from osc.references import DEFAULT_GAINS, Gains, reference_acceleration
 from robots.errors import InvalidValueError, ModelFileError, SimulationError, UnknownNameError
 from robots.files import load_npz, save_npz_atomic
@@ -75,7 +75,9 @@ class LearnerConfig:
         exponent_clip: bound of ``|tau (c - b)|`` in the weight's exponent (one outlier sample
             with weight e^30 would dominate its fields' statistics for ~1/(1 - lambda) steps).
         q_rest: posture [rad], shape (n,); default ``robot.q_home``.
-        kp0, kd0: posture gains of ``u1 = -kp0 (q - q_rest) - kd0 qd`` [N m/rad, N m s/rad].
+        kp0, kd0: posture gains of ``u1 = -kp0 (q - q_rest) - kd0 qd`` [N m/rad, N m s/rad],
+            scalars or per joint. All three None: :func:`osc.posture.default_posture`, the
+            posture the analytic controllers use (so learned and analytic share ``u1``).
     """
 
     metric: str = "khatib"
@@ -96,8 +98,8 @@ class LearnerConfig:
     beta: float = 0.999
     exponent_clip: float = 5.0
     q_rest: tuple | None = None
-    kp0: float = 25.0
-    kd0: float = 10.0
+    kp0: float | tuple | None = None
+    kd0: float | tuple | None = None
 
     def validate(self) -> None:
         if self.field_space not in FIELD_SPACES:
@@ -137,8 +139,13 @@ class LearnedOSC:
         self.metric = get_metric(cfg.metric)
         n, m = robot.nv, robot.m
         self.n, self.m = n, m
-        q_rest = robot.q_home if cfg.q_rest is None else np.asarray(cfg.q_rest, dtype=float)
-        self.posture = ModelFreePosture(q_rest, cfg.kp0, cfg.kd0)
+        if cfg.q_rest is None and cfg.kp0 is None and cfg.kd0 is None:
+            self.posture = default_posture(robot, self.metric.name)
+        else:
+            q_rest = robot.q_home if cfg.q_rest is None else np.asarray(cfg.q_rest, dtype=float)
+            self.posture = ModelFreePosture(
+                q_rest, 25.0 if cfg.kp0 is None else cfg.kp0, 10.0 if cfg.kd0 is None else cfg.kd0
+            )
         if cfg.field_space == "q_qd":
             widths = np.r_[np.full(n, cfg.width_q), np.full(n, cfg.width_qd)]
             n_ctx = m
@@ -257,7 +264,7 @@ class LearnedOSC:
         """Write the learned law to ``path`` (.npz) atomically. :meth:`load` restores
         identical predictions."""
         cfg = {k: v for k, v in dataclasses.asdict(self.config).items()}
-        cfg["q_rest"] = self.posture.q_rest.tolist()
+        cfg.update(q_rest=self.posture.q_rest.tolist(), kp0=self.posture.kp.tolist(), kd0=self.posture.kd.tolist())
         if not isinstance(cfg["metric"], str):
             raise InvalidValueError("save: only named metrics can be saved")
         arrays = self.fields.state()

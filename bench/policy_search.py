@@ -16,7 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from learning.policy_search import METHODS, make_task, run as run_search
+from learning.policy_search import METHODS, make_task
+from learning.policy_search import run as run_search
 
 HERE = Path(__file__).parent
 SEEDS = (0, 1, 2, 3, 4)

@@ -1,8 +1,10 @@
 """Per-step time of the QP operational-space law (osc.qp), persistent OSQP versus rebuild.
 
-On each robot, one closed-loop run of the QP controller on the default figure-eight (Khatib
-metric, default posture, torque limits at ``TIGHT`` of nominal, so some steps bind) records the
-states; each timing then replays those states in order (so warm starts see consecutive steps).
+On each robot, one closed-loop run of the QP controller on the default figure-eight at a 2-s
+period (Khatib metric, default posture, torque limits at ``TIGHT`` of nominal; the bounds rarely
+bind there) records the states; each timing then replays those states in order (so warm starts
+see consecutive steps). A second run on a faster figure-eight (``FAST_PERIOD``), where the
+torque bounds bind and the soft fallback runs, gives ``qp_binding_us``.
 
 Keys per robot, all medians [us] except the ratio and counts:
 
@@ -13,7 +15,9 @@ Keys per robot, all medians [us] except the ratio and counts:
 * ``analytic_us``: snapshot + the analytic law of the same metric (the reference);
 * ``qp_controller_us``: a whole controller call ``u = c(t, q, v)`` (adds reference and posture);
 * ``active_bound_fraction``, ``fallback_fraction``: share of the replayed steps with an active
-  bound / with the soft fallback; ``osqp_iterations_median``.
+  bound / with the soft fallback; ``osqp_iterations_median``;
+* ``qp_binding_us`` (persistent path), ``binding_active_fraction``, ``binding_fallback_fraction``:
+  the same on the fast figure-eight.
 """
 
 from __future__ import annotations
@@ -26,12 +30,14 @@ import robots
 from osc.laws import pointwise_optimal
 from osc.posture import default_posture
 from osc.qp import QPLaw, QPOperationalSpaceController
-from osc.references import default_reference
+from osc.references import FigureEight, default_reference
 
 from . import median_us
 
 TIGHT = 0.5
 """Torque limits of the recorded run and of every timed law, as a share of ``u_max``."""
+FAST_PERIOD = {"planar3": 1.0, "panda": 1.2}
+"""Figure-eight periods [s] at which half the torque is not enough (tests/test_qp.py)."""
 
 
 def _cycler(items):
@@ -45,20 +51,35 @@ def _cycler(items):
     return nxt
 
 
-def robot_figures(name: str, quick: bool) -> dict:
-    robot = robots.load(name)
-    ref = default_reference(robot, "figure8", period=2.0)  # faster than the default 4 s
+def _record(robot, period: float, duration: float):
+    """Closed-loop states ``(t, q, v, xdd_ref, u1)`` of the QP controller, and the controller."""
+    base = default_reference(robot, "figure8")
+    ref = FigureEight(base.center, base.a, base.b, period, base.e1, base.e2)
     posture = default_posture(robot, "khatib")
     ctrl = QPOperationalSpaceController(robot, ref, "khatib", posture, torque_limit_scale=TIGHT)
-    log = robots.rollout(robots.Simulation(robot), ctrl, 1.0 if quick else 2.0)
+    log = robots.rollout(robots.Simulation(robot), ctrl, duration)
     cases = []
     for t, q, v in zip(log.t, log.q, log.v, strict=True):
         snap = robot.kinematics(q, v)
         cases.append((t, q, v, ctrl.xdd_ref(t, snap), posture(snap)))
+    return cases, ctrl
+
+
+def _fractions(robot, limits, cases) -> tuple[float, float, float]:
+    """Shares of ``cases`` with an active bound and with a fallback; median OSQP iterations."""
+    law = QPLaw(limits, "khatib")
+    cmds = [law(robot.kinematics(q, v), xdd, u1) for _, q, v, xdd, u1 in cases]
+    active = float(np.mean([c.active_torque.any() or c.active_joint.any() for c in cmds]))
+    return active, float(np.mean([c.fallback for c in cmds])), statistics.median(c.iterations for c in cmds)
+
+
+def robot_figures(name: str, quick: bool) -> dict:
+    robot = robots.load(name)
+    cases, ctrl = _record(robot, 2.0, 1.0 if quick else 2.0)
     repeat, rebuild_repeat = (300, 60) if quick else (2000, 300)
 
-    def law_step(law):
-        nxt = _cycler(cases)
+    def law_step(law, states=cases):
+        nxt = _cycler(states)
 
         def fn():
             _, q, v, xdd, u1 = nxt()
@@ -87,11 +108,13 @@ def robot_figures(name: str, quick: bool) -> dict:
     nxt_c = _cycler(cases)
     out["qp_controller_us"] = median_us(lambda: ctrl(*nxt_c()[:3]), repeat, repeat // 10)
 
-    cmds = [QPLaw(ctrl.limits, "khatib")(robot.kinematics(q, v), xdd, u1) for _, q, v, xdd, u1 in cases]
-    out["active_bound_fraction"] = float(np.mean([c.active_torque.any() or c.active_joint.any() for c in cmds]))
-    out["fallback_fraction"] = float(np.mean([c.fallback for c in cmds]))
-    out["osqp_iterations_median"] = statistics.median(c.iterations for c in cmds)
+    out["active_bound_fraction"], out["fallback_fraction"], out["osqp_iterations_median"] = _fractions(
+        robot, ctrl.limits, cases
+    )
     out["steps_replayed"] = len(cases)
+    fast_cases, _ = _record(robot, FAST_PERIOD[name], 1.0 if quick else 2.0)
+    out["qp_binding_us"] = median_us(law_step(QPLaw(ctrl.limits, "khatib"), fast_cases), repeat, repeat // 10)
+    out["binding_active_fraction"], out["binding_fallback_fraction"], _ = _fractions(robot, ctrl.limits, fast_cases)
     return out
 
 

@@ -89,7 +89,7 @@ from .laws import pointwise_optimal, task_terms
 from .metrics import get_metric
 from .references import DEFAULT_GAINS, Gains, Reference
 
-SOFT_WEIGHT = 1e4
+SOFT_WEIGHT = 1e3
 """Relative weight of the task in the soft fallback (dimensionless, see module docstring)."""
 DECEL_FRACTION = 0.5
 """Share of the single-joint deceleration estimate used as ``D`` (dimensionless)."""
@@ -422,7 +422,8 @@ class QPLaw:
         if np.any(limits.u_lo > limits.u_hi) or np.any(limits.q_min > limits.q_max) or np.any(limits.v_max <= 0):
             raise InvalidValueError("limits: expected u_lo <= u_hi, q_min <= q_max and v_max > 0")
         self.limits = limits
-        self._tol_u = ACTIVE_TOL * (limits.u_hi - limits.u_lo)
+        self._u_mid = 0.5 * (limits.u_hi + limits.u_lo)
+        self._u_half_in = (0.5 - ACTIVE_TOL) * (limits.u_hi - limits.u_lo)
         self._u_lim = np.minimum(-limits.u_lo, limits.u_hi)
         pm = np.minimum(POSITION_MARGIN, 0.25 * (limits.q_max - limits.q_min))
         self._joint_limits = (limits.q_min + pm, limits.q_max - pm, (1.0 - SPEED_MARGIN) * limits.v_max)
@@ -481,12 +482,11 @@ class QPLaw:
         r = data.At @ u - data.bt
         qdd = data.C @ u - data.Minv_h  # M^-1 (u - h)
         # active: within ACTIVE_TOL of the bound, relative to the torque range / to 1 + |qdd|
-        active_u = (u - data.lb <= self._tol_u) | (data.ub - u <= self._tol_u)
+        active_u = np.abs(u - self._u_mid) >= self._u_half_in
+        gap = np.minimum(qdd - data.a_lo, data.a_hi - qdd)  # >= 0 inside the joint bounds
         tol = ACTIVE_TOL * (1.0 + np.abs(qdd))
-        if level in (HARD, SOFT):
-            active_j = (qdd - data.a_lo <= tol) | (data.a_hi - qdd <= tol)
-        else:  # the joint rows were dropped: report the violated ones
-            active_j = (qdd - data.a_lo < -tol) | (data.a_hi - qdd < -tol)
+        # at the levels that dropped the joint rows, report the violated ones instead
+        active_j = gap <= tol if level in (HARD, SOFT) else gap < -tol
         return QPCommand(u, math.sqrt(r @ r), level != HARD, level, active_u, active_j, qdd, status, iters, solve_time)
 
 

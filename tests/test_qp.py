@@ -126,6 +126,21 @@ def test_joint_position_limit_holds_in_mujoco_and_the_arm_recovers():
     assert ctrl.summary()["limit_violations"] == 0
 
 
+def test_limits_hold_when_the_target_is_out_of_reach_and_fast():
+    """0.6 m in 1 s, beyond the Panda's reach: the analytic law exceeds the speed limits by
+    50 %; the QP falls back to the soft task for hundreds of steps and keeps every limit."""
+    robot = ROBOTS["panda"]
+    x0 = robot.kinematics(robot.q_home).x.copy()
+    ref = _OutAndBack(x0, x0 + np.array([0.6, 0.0, 0.0]), 1.0, 0.5)
+    ctrl = QPOperationalSpaceController(robot, ref, "khatib", default_posture(robot, "khatib"))
+    log = robots.rollout(robots.Simulation(robot, joint_limits=False), ctrl, 3.5)
+    s = ctrl.summary()
+    assert s["limit_violations"] == 0, s
+    assert np.all(np.abs(log.v) <= robot.v_max) and np.all(log.q >= robot.q_min) and np.all(log.q <= robot.q_max)
+    assert s["qp_fallback_steps"] > 100 and s["qp_max_residual"] > 1.0, s
+    assert np.linalg.norm(log.x[-1] - ref.at(log.t[-1]).x) < 1e-4, "no recovery after the target came back"
+
+
 def test_speed_limit_holds_in_mujoco():
     robot = ROBOTS["planar3"]
     limits = QPLimits.from_robot(robot)._replace(v_max=np.full(3, 0.8))

@@ -228,23 +228,23 @@ def _rate_case(case: Case):
     return case.rng.normal(size=case.robot.m), case.rng.normal(size=case.robot.nv)
 
 
-@identity("rmrc_pseudoinverse", 1e-10, "check 11: W = I law == J^+ xd + (I - J^+ J) qd0 (relative)")
+@identity("rmrc_pseudoinverse", 1e-10, "check 11: W = I law (undamped) == J^+ xd + (I - J^+ J) qd0 (relative)")
 def _rmrc_pinv(case: Case) -> float:
     xd, qd0 = _rate_case(case)
     J = case.snap.J
     Jp = np.linalg.pinv(J)
     oracle = Jp @ xd + (np.eye(len(qd0)) - Jp @ J) @ qd0
-    return relative(resolved_velocity(case.snap, xd, "identity", qd0).qd, oracle)
+    return relative(resolved_velocity(case.snap, xd, "identity", qd0, damping=0.0).qd, oracle)
 
 
-@identity("rmrc_inertia_weighted", 1e-10, "check 11: W = M law == Jbar xd + (I - Jbar J) qd0, Jbar = M^-1 J^T Lambda")
+@identity("rmrc_inertia_weighted", 1e-10, "check 11: W = M law (undamped) == Jbar xd + (I - Jbar J) qd0 (relative)")
 def _rmrc_inertia(case: Case) -> float:
     xd, qd0 = _rate_case(case)
     s = case.snap
     Minv = np.linalg.inv(s.M)
     Jbar = Minv @ s.J.T @ np.linalg.inv(s.J @ Minv @ s.J.T)
     oracle = Jbar @ xd + (np.eye(len(qd0)) - Jbar @ s.J) @ qd0
-    return relative(resolved_velocity(s, xd, "inertia", qd0).qd, oracle)
+    return relative(resolved_velocity(s, xd, "inertia", qd0, damping=0.0).qd, oracle)
 
 
 @identity("dls_zero_damping", 1e-10, "check 11: DLS with lambda = 0 == J^+ xd away from singularities (relative)")

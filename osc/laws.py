@@ -23,10 +23,13 @@ import math
 from typing import NamedTuple
 
 import numpy as np
+from scipy.linalg.lapack import dposv as _posv
+from scipy.linalg.lapack import dsyev as _syev
 
 from robots.checks import as_vector
+from robots.errors import NonFiniteError
 
-from .metrics import get_metric
+from .metrics import Metric, get_metric
 
 EPS_SIGMA = 1e-3
 """Damping starts when sigma_min(B) falls below this (units of B: m/s^2 per unit of N^{1/2} u)."""
@@ -39,10 +42,12 @@ class Command(NamedTuple):
 
     Attributes:
         u: joint torques [N m], shape (n,).
-        residual: predicted task residual ``||A~ u - b~||`` [m/s^2]; round-off unless damped.
+        residual: predicted task residual ``||A~ u - b~||`` [m/s^2] (``lambda^2 ||y||``, exactly
+            0 when undamped; :mod:`osc.identities` measures the realised one through ``pin.aba``).
         sigma_min: smallest singular value of the task matrix ``B = A M^{-1} N^{-1/2}``.
         damping: the damping ``lambda^2`` applied (0 away from singularities).
-        leakage: ``||A~ u_ns||`` [m/s^2], the task acceleration caused by the null-space term.
+        leakage: ``||A~ u_ns||`` [m/s^2], the task acceleration caused by the null-space term
+            (predicted; non-zero only under damping).
     """
 
     u: np.ndarray
@@ -57,6 +62,16 @@ def variable_damping(sigma_min: float, eps: float = EPS_SIGMA, lambda_max: float
     if sigma_min >= eps:
         return 0.0
     return lambda_max**2 * (1.0 - (sigma_min / eps) ** 2)
+
+
+def _raise_non_finite(u: np.ndarray, **inputs) -> None:
+    """Raise the NonFiniteError of the first non-finite input (named), if ``u`` is not finite."""
+    if np.all(np.isfinite(u)):  # u @ u overflowed for a finite (huge) u
+        return
+    for name, (x, n) in inputs.items():
+        if x is not None:
+            as_vector(x, n, name)  # raises NonFiniteError naming the input
+    raise NonFiniteError(f"non-finite torque {u}: the snapshot holds NaN or inf")
 
 
 def task_terms(snap, xdd_ref, A=None, Adot_v=None):
@@ -79,21 +94,53 @@ def solve_constrained(
     ``W = N^{-1} A~^T`` (n, m). Shared by every member of the point-wise optimal family and by
     the resolved-velocity laws (:mod:`osc.velocity`), where ``A~ = J``, ``b~ = xd_ref`` and
     ``W = W_v^{-1} J^T``. ``lambda^2`` is the variable damping of ``sigma_min`` (``eps``,
-    ``lambda_max``) unless ``lam2`` fixes it.
+    ``lambda_max``) unless ``lam2`` fixes it. ``u1`` may be None (zero).
+    """
+    return _solve(At, bt if u1 is None else bt - At @ u1, W, u1, At, eps, lambda_max, lam2)
+
+
+def _solve(At, d, W, u1, Au1_source, eps, lambda_max, lam2) -> Command:
+    r"""The shared core: ``y = (G + lambda^2 I)^{-1} d``, ``u = u1 + W y``.
+
+    Cost on the 1 kHz path (panda, m = 3): LAPACK ``dsyev`` for the eigenvalues of the m x m
+    ``G`` (``sigma_min = sqrt(eig_min)``) and ``dposv`` for the solve, called directly (the
+    ``numpy.linalg`` wrappers cost ~3 us each, these ~1 us). The diagnostics need no extra
+    products: ``A~ u - b~ = G y - d = -lambda^2 y`` and the null-space term's task
+    acceleration is ``A~ u_ns = lambda^2 (G + lambda^2 I)^{-1} A~ u1``, both exactly zero
+    when undamped.
     """
     G = At @ W
-    evals, V = np.linalg.eigh(G)
-    sigma_min = float(np.sqrt(max(evals[0], 0.0)))
+    e0 = _syev(G, 0)[0][0]  # eigenvalues only (compute_v=0, positional: keyword parsing costs)
+    sigma_min = math.sqrt(e0) if e0 > 0.0 else 0.0
     if lam2 is None:
-        lam2 = variable_damping(sigma_min, eps, lambda_max)
-    Vinv = V / (evals + lam2)  # columns scaled: (G + lam2 I)^{-1} = Vinv @ V.T
-    Au1 = At @ u1
-    y_task = Vinv @ (V.T @ bt)
-    y_null = Vinv @ (V.T @ Au1)
-    u_null = u1 - W @ y_null
-    u = W @ y_task + u_null
-    r, leak = At @ u - bt, At @ u_null  # ~round-off unless damped; kept on, they cost ~1 us
-    return Command(u, math.sqrt(r @ r), sigma_min, lam2, math.sqrt(leak @ leak))
+        lam2 = 0.0 if sigma_min >= eps else variable_damping(sigma_min, eps, lambda_max)
+    if lam2 == 0.0:
+        _, y, info = _posv(G, d)
+        rhs = None
+    else:
+        G = G + lam2 * np.eye(G.shape[0])
+        if u1 is None:
+            _, y, info = _posv(G, d)
+            rhs = None
+        else:  # one factorisation for the task part and the leakage
+            _, yy, info = _posv(G, np.column_stack([d, Au1_source @ u1]))
+            y, rhs = yy[:, 0], yy[:, 1]
+    u = W @ y if u1 is None else u1 + W @ y
+    if info:  # G singular and undamped (lam2 fixed at 0, or eps = 0): minimum-norm solution
+        y = _min_norm_solve(G, d)
+        u = W @ y if u1 is None else u1 + W @ y
+        r = G @ y - d
+        return Command(u, math.sqrt(r @ r), sigma_min, lam2, math.nan)
+    residual = lam2 * math.sqrt(y @ y) if lam2 else 0.0
+    leakage = lam2 * math.sqrt(rhs @ rhs) if rhs is not None else 0.0
+    return Command(u, residual, sigma_min, lam2, leakage)
+
+
+def _min_norm_solve(G, d) -> np.ndarray:
+    """``G^+ d`` through the eigendecomposition (only when G is exactly singular and undamped)."""
+    evals, V = np.linalg.eigh(G)
+    keep = evals > evals[-1] * 1e-12
+    return V[:, keep] @ ((V[:, keep].T @ d) / evals[keep])
 
 
 def pointwise_optimal(snap, xdd_ref, metric="khatib", u1=None, A=None, Adot_v=None) -> Command:
@@ -110,12 +157,29 @@ def pointwise_optimal(snap, xdd_ref, metric="khatib", u1=None, A=None, Adot_v=No
     Returns:
         :class:`Command`. Exactly ``A qdd = xdd_ref - Adot_v`` under ``qdd = M^{-1}(u - h)``
         unless damped near a singularity (then ``residual`` > 0).
+
+    Raises:
+        ShapeError, NonFiniteError: for a bad ``xdd_ref`` or ``u1`` (named in the message).
     """
-    n = len(snap.q)
-    u1 = np.zeros(n) if u1 is None else as_vector(u1, n, "u1")
-    At, bt = task_terms(snap, xdd_ref, A, Adot_v)
-    W = get_metric(metric).inv_times(snap, At.T)
-    return solve_constrained(At, bt, W, u1)
+    if A is None:
+        A = snap.J
+    if Adot_v is None:
+        Adot_v = snap.Jdot_v
+    m, n = A.shape
+    xdd = xdd_ref if type(xdd_ref) is np.ndarray and xdd_ref.shape == (m,) else as_vector(xdd_ref, m, "xdd_ref")
+    met = metric if isinstance(metric, Metric) else get_metric(metric)
+    At = A @ snap.Minv
+    if u1 is None:
+        d = (xdd - Adot_v) + At @ snap.h
+    else:
+        if type(u1) is not np.ndarray or u1.shape != (n,):
+            u1 = as_vector(u1, n, "u1")
+        d = (xdd - Adot_v) + At @ (snap.h - u1)  # b~ - A~ u1 in one product
+    cmd = _solve(At, d, met.inv_times_task(snap, A, At), u1, At, EPS_SIGMA, LAMBDA_MAX, None)
+    u = cmd.u
+    if not math.isfinite(u @ u):  # NaN/inf in any input flows into u: one check, not one per input
+        _raise_non_finite(u, xdd_ref=(xdd_ref, m), u1=(u1, n))
+    return cmd
 
 
 def khatib_classical(snap, xdd_ref, tau0=None, A=None, Adot_v=None) -> np.ndarray:

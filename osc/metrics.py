@@ -46,6 +46,11 @@ class Metric:
         """A factor L with ``L L^T = N^{-1}``, shape (n, n)."""
         raise NotImplementedError
 
+    def inv_times_task(self, snap, A: np.ndarray, At: np.ndarray) -> np.ndarray:
+        """``N^{-1} A~^T`` with ``A~ = A M^{-1}`` given, shape (n, m). Subclasses whose N
+        involves M override it to skip a product (Khatib: ``M M^{-1} A^T = A^T``)."""
+        return self.inv_times(snap, At.T)
+
     def __repr__(self) -> str:
         return f"{type(self).__name__}()"
 
@@ -64,6 +69,9 @@ class ResolvedAcceleration(Metric):
     def inv_factor(self, snap):
         return snap.M  # M M^T = M^2 since M is symmetric
 
+    def inv_times_task(self, snap, A, At):
+        return snap.M @ A.T  # M^2 M^{-1} A^T
+
 
 class Khatib(Metric):
     """N = M^{-1}: Khatib's dynamically consistent operational-space control."""
@@ -78,6 +86,9 @@ class Khatib(Metric):
 
     def inv_factor(self, snap):
         return np.linalg.cholesky(snap.M)
+
+    def inv_times_task(self, snap, A, At):
+        return A.T  # M M^{-1} A^T, exactly
 
 
 class MinTorque(Metric):
@@ -140,6 +151,7 @@ def _spd(N, n) -> np.ndarray:
 
 
 NAMED = {cls.name: cls for cls in (ResolvedAcceleration, Khatib, MinTorque)}
+_SHARED = {name: cls() for name, cls in NAMED.items()}  # stateless: one instance each
 
 
 def get_metric(metric) -> Metric:
@@ -148,7 +160,8 @@ def get_metric(metric) -> Metric:
     if isinstance(metric, Metric):
         return metric
     if isinstance(metric, str):
-        if metric not in NAMED:
+        shared = _SHARED.get(metric)
+        if shared is None:
             raise UnknownNameError("metric", metric, NAMED)
-        return NAMED[metric]()
+        return shared
     return Custom(metric)

@@ -13,6 +13,7 @@ Conventions (used everywhere in opspace):
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import NamedTuple
 
@@ -21,8 +22,11 @@ import numpy as np
 import pinocchio as pin
 
 from .checks import as_vector, readonly
-from .errors import InvalidValueError, UnknownNameError
+from .errors import InvalidValueError, NonFiniteError, UnknownNameError
 from .mjcf import build_mjcf, joint_axis, payload_inertia
+
+_F64 = np.dtype(np.float64)
+_LWA = pin.LOCAL_WORLD_ALIGNED
 
 
 class Snapshot(NamedTuple):
@@ -178,28 +182,47 @@ class Robot:
             v: joint velocities [rad/s], shape (nv,); zero if omitted.
 
         Returns:
-            A read-only :class:`Snapshot`.
-        """
-        q = as_vector(q, self.nv, "q")
-        v = self._zero.copy() if v is None else as_vector(v, self.nv, "v")
-        return self._snapshot(q, v)
+            A read-only :class:`Snapshot` (its arrays are private copies).
 
-    def _snapshot(self, q: np.ndarray, v: np.ndarray) -> Snapshot:
-        # q and v are private copies here; the hot path avoids every avoidable numpy call
-        model, data, fid, rows = self.model, self.data, self.frame_id, self._rows
+        Raises:
+            ShapeError, NonFiniteError: for a bad ``q`` or ``v``.
+        """
+        n = self.nv
+        # fast path (the 1 kHz loop): float64 vectors of the right shape are only copied; one
+        # dot product on h = C(q, v) v + g(q), into which any NaN/inf of q or v flows, checks
+        # finiteness
+        if type(q) is np.ndarray and q.dtype is _F64 and q.shape == (n,):
+            q = q.copy()
+        else:
+            q = as_vector(q, n, "q")
+        if v is None:
+            v = self._zero.copy()
+        elif type(v) is np.ndarray and v.dtype is _F64 and v.shape == (n,):
+            v = v.copy()
+        else:
+            v = as_vector(v, n, "v")
+        # Every numpy call costs ~0.2-1 us against ~5 us for Pinocchio itself (measured in the
+        # loop: bench/laws.py), so: copy only what aliases pin.Data (M, nle, g) or lives in a
+        # temporary (the SE3 and Motion returned by value); computeMinverse and getFrameJacobian
+        # return fresh arrays. Views of read-only arrays are read-only (J, x, Jdot_v).
+        model, data, fid = self.model, self.data, self.frame_id
         pin.computeAllTerms(model, data, q, v)
         M, h, g = data.M.copy(), data.nle.copy(), data.g.copy()
-        Minv = pin.computeMinverse(model, data, q).copy()
-        J6 = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED).copy()
+        if not math.isfinite(h.dot(h)) and not np.all(np.isfinite(h)):  # h.dot(h) may overflow
+            as_vector(q, n, "q"), as_vector(v, n, "v")  # raises NonFiniteError naming the input
+            raise NonFiniteError(f"{self.name}: non-finite dynamics at q = {q}, v = {v}")
+        Minv = pin.computeMinverse(model, data, q)
+        J6 = pin.getFrameJacobian(model, data, fid, _LWA)
         oMf = pin.updateFramePlacement(model, data, fid)
         pos, R = oMf.translation.copy(), oMf.rotation.copy()
         # classical acceleration at qdd = 0 needs a kinematic pass with a = 0 (about 1 us)
         pin.forwardKinematics(model, data, q, v, self._zero)
-        Jdot_v6 = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED).vector
+        Jdot_v6 = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector.copy()
         for a in (q, v, M, Minv, h, g, J6, pos, R, Jdot_v6):
-            a.flags.writeable = False
+            a.setflags(write=False)
+        rows = self._rows
         x = pos[rows] if self._position_task else readonly(self._task_coords(pos, R))
-        return Snapshot(q, v, pos, R, J6, Jdot_v6, x, J6[rows], Jdot_v6[rows], M, Minv, h, g)
+        return tuple.__new__(Snapshot, (q, v, pos, R, J6, Jdot_v6, x, J6[rows], Jdot_v6[rows], M, Minv, h, g))
 
     def _task_coords(self, pos: np.ndarray, R: np.ndarray) -> np.ndarray:
         if max(self.task_rows) < 3:

@@ -12,7 +12,16 @@ from osc.identities import IDENTITIES, make_case
 from robots.errors import InvalidValueError, NonFiniteError, ShapeError, UnknownNameError
 
 ROBOTS = {name: robots.load(name) for name in robots.available()}
-TORQUE_IDENTITIES = [n for n in IDENTITIES if not n.startswith(("rmrc", "dls"))]
+TORQUE_IDENTITIES = (  # this module's checks 1-7 (the registry also holds other modules' identities)
+    "khatib_equivalence",
+    "hsu_equivalence",
+    "min_torque_equivalence",
+    "sqrt_invariance",
+    "constraint_aba",
+    "constraint_mujoco",
+    "pointwise_optimality",
+    "nullspace_purity",
+)
 SEEDS = st.integers(0, 2**32 - 1)
 HYP = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 

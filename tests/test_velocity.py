@@ -19,7 +19,7 @@ from osc.velocity import (
 from robots.errors import InvalidValueError, ShapeError, UnknownNameError
 
 ROBOTS = {name: robots.load(name) for name in robots.available()}
-RATE_IDENTITIES = [n for n in IDENTITIES if n.startswith(("rmrc", "dls"))]
+RATE_IDENTITIES = ("rmrc_pseudoinverse", "rmrc_inertia_weighted", "dls_zero_damping", "dls_bounded")  # check 11
 
 
 @pytest.mark.parametrize("name", RATE_IDENTITIES)

@@ -49,7 +49,8 @@ def plot_curves(curves: dict, path, title: str = "", reference: float | None = N
     """Return versus rollouts (log x): per method the mean over seeds and the min-max band.
 
     ``curves``: ``{label: (list of rollout arrays, list of return arrays)}``, one pair per seed
-    (a method's seeds share the rollout grid).
+    (a method's seeds share the rollout grid). With a ``reference`` (the exact optimum) the gap
+    ``reference - return`` is plotted instead, on log-log axes.
     """
     import matplotlib
 
@@ -60,14 +61,17 @@ def plot_curves(curves: dict, path, title: str = "", reference: float | None = N
     for label, (xs, ys) in curves.items():
         x = np.maximum(np.asarray(xs[0]), 1)
         y = np.asarray(ys, dtype=float).reshape(len(ys), -1)
+        if reference is not None:
+            y = np.maximum(reference - y, 1e-6)
         (line,) = ax.plot(x, y.mean(axis=0), label=label)
         if len(y) > 1:
             ax.fill_between(x, y.min(axis=0), y.max(axis=0), color=line.get_color(), alpha=0.15, lw=0)
-    if reference is not None:
-        ax.axhline(reference, color="k", ls="--", lw=0.8, label="exact optimum")
     ax.set_xscale("log")
     ax.set_xlabel("rollouts")
     ax.set_ylabel("return of the mean policy")
+    if reference is not None:
+        ax.set_yscale("log")
+        ax.set_ylabel("exact optimum - return of the mean policy")
     ax.set_title(title)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)

@@ -210,8 +210,11 @@ def minimum_jerk(y0, goal, duration: float, dt: float) -> np.ndarray:
 class ViaPointTask(PrimitiveTask):
     r"""A 2-D reach from (0, 0) to (1, 1) in T = 1 s that must pass the via-point ``p_v`` at ``t_v``.
 
-    The primitive starts imitating a minimum-jerk straight line; the only reward is at ``t_v``:
-    ``r = exp(-alpha |y(t_v) - p_v|^2)`` (return in (0, 1]; 1 = the via-point hit).
+    The primitive (10 bases per DoF, dt 10 ms) starts imitating a minimum-jerk straight line,
+    which passes (0.5, 0.5) at ``t_v = 0.5`` s; the only reward is at ``t_v``:
+    ``r = exp(-alpha |y(t_v) - p_v|^2)`` with ``p_v = (0.3, 0.9)`` m and ``alpha = 20`` 1/m^2
+    (initial return 0.018; 1 = the via-point hit). A single delayed reward: GPOMDP credits it
+    only to the actions before ``t_v``.
     """
 
     name: str = "viapoint"

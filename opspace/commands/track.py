@@ -93,6 +93,24 @@ LAWS["qp"] = Law(
 )
 
 
+def _learned(robot, reference, args):
+    from learning.learner import LearnedOSC  # import inside: keeps `opspace --help` fast
+    from robots.errors import InvalidValueError
+
+    if not args.model:
+        raise InvalidValueError("--law learned needs --model FILE.npz (written by opspace learn --save)")
+    return LearnedOSC.load(args.model, robot, reference=reference)
+
+
+def _learned_arguments(p):
+    p.add_argument_group("--law learned").add_argument(
+        "--model", metavar="FILE.npz", help="a learned law saved by `opspace learn --save FILE.npz`"
+    )
+
+
+LAWS["learned"] = Law(_learned, "a learned law (locally weighted RWR) loaded from --model", _learned_arguments)
+
+
 def add_arguments(p) -> None:
     p.add_argument("--robot", choices=robots.available(), default="planar3")
     laws = "; ".join(f"{k}: {v.help}" for k, v in LAWS.items())

@@ -157,3 +157,8 @@ def test_task_superposition_equals_direct_integration():
             fast, slow = task.trajectories(params, nz), task.integrate(params, nz)
             for key in ("y", "yd", "ydd", "forcing"):
                 np.testing.assert_allclose(getattr(fast, key), getattr(slow, key), rtol=1e-9, atol=1e-9)
+
+
+def test_unfitted_primitive_says_how_to_fix():
+    with pytest.raises(InvalidValueError, match=r"not fitted: call fit"):
+        DMP().rollout(1.0, 0.005)

@@ -177,3 +177,17 @@ def test_enac_is_invariant_to_a_linear_reparameterisation():
     new_theta = enac.update(policy, samples, rewards).theta
     new_eta = enac.update(eta_policy, eta_samples, rewards).theta
     np.testing.assert_allclose(T @ new_eta, new_theta, rtol=1e-8)
+
+
+def test_closed_forms_meet_the_stationary_lyapunov_and_riccati_solutions():
+    """Long horizon, no discount: S_t tends to the discrete Lyapunov solution of the closed loop,
+    and the best constant gain to the infinite-horizon Riccati (DARE) gain."""
+    from scipy import linalg
+
+    task = LQRTask(horizon=400, gamma=1.0, theta0=THETA_2D)
+    a_k = task.A + task.B @ THETA_2D.reshape(1, 2)
+    s_inf = linalg.solve_discrete_lyapunov(a_k, SIGMA_2D**2 * task.B @ task.B.T)
+    np.testing.assert_allclose(task.moments(THETA_2D, SIGMA_2D)[-1], s_inf, rtol=1e-8)
+    p = linalg.solve_discrete_are(task.A, task.B, task.Q, task.R)
+    k_dare = -np.linalg.solve(task.R + task.B.T @ p @ task.B, task.B.T @ p @ task.A)
+    np.testing.assert_allclose(task.optimum()[0], k_dare.ravel(), rtol=1e-4)

@@ -217,12 +217,14 @@ class DMP:
         """
         d = int(self.n_dofs)
         n_steps = n_steps_of(duration if t_end is None else t_end, dt)
+        fitted = hasattr(self, "weights_")
+        if weights is None and not fitted:
+            raise InvalidValueError("this DMP is not fitted: call fit(y_demo, dt) first or pass weights")
         w = self.weights_ if weights is None else np.asarray(weights, dtype=float)
         w = w[None] if w.ndim == 2 else w
         if w.ndim != 3 or w.shape[1:] != (d, int(self.n_bases)):
             n = int(self.n_bases)
             raise ShapeError(f"weights: expected shape ({d}, {n}) or (E, {d}, {n}), got {w.shape}")
-        fitted = hasattr(self, "weights_")
         y0 = as_array(self.y0_ if y0 is None and fitted else (np.zeros(d) if y0 is None else y0), (d,), "y0")
         goal = as_array(self.goal_ if goal is None and fitted else (np.ones(d) if goal is None else goal), (d,), "goal")
         dG = as_array(self.dG_ if dG is None and fitted else (goal - y0 if dG is None else dG), (d,), "dG")

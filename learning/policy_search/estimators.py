@@ -39,7 +39,7 @@ import numpy as np
 from robots.errors import InvalidValueError, UnknownNameError
 
 from .policies import GaussianLinearPolicy, GaussianParameterPolicy, Policy
-from .samples import Samples, check_rewards, step_scores
+from .samples import Samples, check_rewards, episode_scores, step_scores
 
 
 class Update(ABC):
@@ -139,7 +139,7 @@ class Reinforce(GradientUpdate):
 
     def estimate(self, policy: Policy, samples: Samples, rewards) -> np.ndarray:
         r = check_rewards(samples, rewards)
-        psi = step_scores(policy, samples, r.shape[1]).sum(axis=1)  # (E, n)
+        psi = episode_scores(policy, samples)  # (E, n)
         ret = r.sum(axis=1)[:, None]  # (E, 1)
         b = _optimal_baseline(psi, ret, axis=0) if self.baseline else 0.0
         return np.mean(psi * (ret - b), axis=0)
@@ -199,14 +199,14 @@ class ENAC(GradientUpdate):
 
     def estimate(self, policy: Policy, samples: Samples, rewards) -> np.ndarray:
         r = check_rewards(samples, rewards)
-        psi = step_scores(policy, samples, r.shape[1]).sum(axis=1)
+        psi = episode_scores(policy, samples)
         design = np.column_stack([psi, np.ones(len(psi))])
         gram = design.T @ design + self.ridge * np.eye(design.shape[1])
         coef = np.linalg.solve(gram, design.T @ r.sum(axis=1))
         return coef[:-1]
 
     def step_norm(self, direction: np.ndarray, policy: Policy, samples: Samples) -> float:
-        psi = step_scores(policy, samples, 1 if samples.features is None else samples.features.shape[1]).sum(axis=1)
+        psi = episode_scores(policy, samples)
         return float(np.sqrt(np.mean((psi @ direction) ** 2)))
 
 

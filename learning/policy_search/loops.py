@@ -21,7 +21,7 @@ import numpy as np
 from robots.errors import InvalidValueError
 
 from .estimators import Update
-from .policies import Policy, _rng
+from .policies import Policy, as_generator
 from .samples import Samples, check_rewards
 from .tasks import Task
 
@@ -43,7 +43,7 @@ class AskTell:
         method.check_policy(policy)
         self.method = method
         self.policy = policy
-        self.rng = _rng(seed)
+        self.rng = as_generator(seed)
         self.n_rollouts = 0
         self._memory: tuple[Samples, np.ndarray] | None = None
 

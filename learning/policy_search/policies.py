@@ -31,8 +31,9 @@ from robots.checks import as_array, readonly
 from robots.errors import InvalidValueError, ShapeError
 
 
-def _rng(seed) -> np.random.Generator:
-    """A Generator from a seed, or the Generator itself."""
+def as_generator(seed) -> np.random.Generator:
+    """``seed`` as a :class:`numpy.random.Generator`: a Generator is returned as is (so draws
+    continue its stream), anything else seeds a new one (``None``: fresh entropy)."""
     return seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
 
 
@@ -83,7 +84,7 @@ class GaussianLinearPolicy:
     def sample_action(self, features: np.ndarray, rng) -> np.ndarray:
         """Draw ``u ~ N(Phi^T theta, sigma^2 I)``; features shape (..., n, d) -> (..., d)."""
         mu = self.mean(features)
-        return mu + self.sigma * _rng(rng).standard_normal(mu.shape)
+        return mu + self.sigma * as_generator(rng).standard_normal(mu.shape)
 
     def log_prob(self, features: np.ndarray, actions: np.ndarray) -> np.ndarray:
         r"""``log N(u | Phi^T theta, sigma^2 I)`` per step; shapes (..., n, d), (..., d) -> (...)."""
@@ -140,7 +141,7 @@ class GaussianParameterPolicy:
 
     def sample_params(self, n_rollouts: int, rng) -> np.ndarray:
         """Draw ``n_rollouts`` parameter vectors, shape (n_rollouts, n)."""
-        eps = _rng(rng).standard_normal((int(n_rollouts), self.n_params))
+        eps = as_generator(rng).standard_normal((int(n_rollouts), self.n_params))
         return self.theta + eps * np.sqrt(self.variance)
 
     def log_prob(self, params: np.ndarray) -> np.ndarray:

@@ -70,6 +70,13 @@ def check_rewards(samples: Samples, rewards) -> np.ndarray:
     return r
 
 
+def episode_scores(policy: Policy, samples: Samples) -> np.ndarray:
+    r"""``psi_e = sum_t grad_theta log pi(u_t | x_t)`` per rollout, shape (E, n) (spec 6.4 step 1)."""
+    if policy.exploration == "parameter":
+        return policy.score(samples.params)
+    return step_scores(policy, samples, 0).sum(axis=1)
+
+
 def step_scores(policy: Policy, samples: Samples, horizon: int) -> np.ndarray:
     r"""Per-step log-likelihood gradients ``grad_theta log pi(u_t | x_t)``, shape (E, H, n).
 

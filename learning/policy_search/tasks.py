@@ -21,7 +21,7 @@ from robots.errors import UnknownNameError
 
 from .dmp import DMP, Trajectory
 from .estimators import ENAC, ERWR, METHODS, FiniteDifference, PoWER, Update, make_method
-from .policies import GaussianLinearPolicy, GaussianParameterPolicy, Policy, _rng
+from .policies import GaussianLinearPolicy, GaussianParameterPolicy, Policy, as_generator
 from .samples import Samples
 
 
@@ -172,7 +172,7 @@ class PrimitiveTask(Task):
             samples = Samples(params=params, variance=np.broadcast_to(policy.variance, params.shape).copy())
             return samples, self.rewards(traj)
         n_roll, d = len(params), self.dmp.n_dofs
-        noise = policy.sigma * _rng(rng).standard_normal((n_roll, self.horizon, d))
+        noise = policy.sigma * as_generator(rng).standard_normal((n_roll, self.horizon, d))
         traj = self.trajectories(params, noise)
         phi = _block_features(self.dmp.basis(traj.x[: self.horizon]), traj.scale[:, : self.horizon])
         return Samples(params=params, features=phi, actions=traj.forcing[:, : self.horizon]), self.rewards(traj)
@@ -344,7 +344,7 @@ class LQRTask(Task):
 
     # -- rollouts ----------------------------------------------------------------------------
     def execute(self, policy, params, rng, positive=False):
-        rng = _rng(rng)
+        rng = as_generator(rng)
         params = np.asarray(params, dtype=float)
         n_roll = len(params)
         gains = params.reshape(n_roll, self.m, self.k)

@@ -183,3 +183,19 @@ def test_every_method_improves_the_lqr_task(method):
     assert result.final_return > result.initial_return + 0.5 * (task.optimum()[1] - result.initial_return), (
         f"{method=} {result.initial_return=} {result.final_return=}"
     )
+
+
+def test_optimal_baseline_as_written_leave_one_out():
+    """REINFORCE's b_h = <psi_h^2 R> / <psi_h^2>, each rollout's from the batch's other rollouts."""
+    rng = np.random.default_rng(5)
+    samples = random_action_batch(rng)
+    rewards = rng.normal(size=(15, 6))
+    policy = GaussianLinearPolicy(rng.normal(size=3), 0.8)
+    psi = policy.score(samples.features, samples.actions).sum(axis=1)
+    ret = rewards.sum(axis=1)
+    g = np.zeros(3)
+    for e in range(15):
+        others = np.arange(15) != e
+        b = (psi[others] ** 2 * ret[others, None]).sum(0) / (psi[others] ** 2).sum(0)
+        g += psi[e] * (ret[e] - b) / 15
+    np.testing.assert_allclose(Reinforce(15, 1.0).estimate(policy, samples, rewards), g, rtol=1e-12)

@@ -69,11 +69,17 @@ def configure(method: str, theta0: np.ndarray, s: Settings) -> tuple[Policy, Upd
 
 
 class Task(ABC):
-    """A rollout environment with one tuned set-up per method."""
+    """A rollout environment with one tuned set-up per method.
+
+    Attributes: ``name``; ``horizon`` H (steps per rollout); ``n_params`` n; ``theta0`` the
+    starting mean, shape (n,); ``settings`` the :class:`Settings` of the methods.
+    """
 
     name: str = ""
     horizon: int = 1
     n_params: int = 1
+    theta0: np.ndarray
+    settings: Settings
 
     @abstractmethod
     def execute(self, policy: Policy, params: np.ndarray, rng, positive: bool = False) -> tuple[Samples, np.ndarray]:
@@ -86,8 +92,6 @@ class Task(ABC):
     @abstractmethod
     def evaluate(self, theta: np.ndarray) -> float:
         """Return of the mean policy ``theta`` without exploration."""
-
-    settings: Settings
 
     def setup(self, method: str) -> tuple[Policy, Update]:
         """Starting policy (mean ``theta0``) and configured update for ``method`` (of :data:`METHODS`)."""
@@ -261,8 +265,11 @@ class LQRTask(Task):
 
        F = \sum_t (I_m \otimes S_t) / \sigma^2
 
-    The gradient follows by the adjoint of the ``S`` recursion (Fazel et al. 2018, Lemma 1, for
-    the finite horizon); the Fisher matrix is that of the path distribution (seed eq. 10).
+    The gradient is the adjoint of the ``S`` recursion (derived here for the finite horizon; cf.
+    Fazel et al. 2018, Lemma 1, for the infinite one); the Fisher matrix is that of the path
+    distribution (seed eq. 10), where the dynamics drop out. For a long horizon without
+    discount ``S_t`` meets the discrete Lyapunov solution and the best gain the Riccati one
+    (tested).
     For EM methods (``positive``) the return is transformed to ``exp(R / temperature)`` and
     credited at the last step.
     """

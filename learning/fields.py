@@ -25,7 +25,8 @@ forgetting ``lambda_k = 1 - (1 - lambda) w_k`` and a ridge toward its initial pa
     r_k \leftarrow \lambda_k r_k + \omega_k \phi_k y^T,\quad
     \theta_k = (R_k + \rho I)^{-1}(r_k + \rho\,\theta_{0,k}),\quad \omega_k = w_k \cdot \omega
 
-Only the active fields are touched in a step; centres live in one array and activations are
+Only the active fields are touched in a step (blended above ``w_active``, updated above
+``w_update``); centres live in one array and activations are
 computed in one vectorised pass, so the cost of a step depends on the number of active fields,
 not on K.
 """
@@ -74,7 +75,9 @@ class ReceptiveFields:
         n_ctx: context dimension (the model is linear in it).
         n_out: output dimension.
         w_gen: allocate a field when no activation reaches this (0 < w_gen < 1).
-        w_active: fields with activation above this are blended and updated.
+        w_active: fields with activation above this are blended.
+        w_update: fields with activation above this are updated (>= w_active; a field at
+            ``w_k < 0.01`` would gain ``< 1 %`` of a sample and forget ``< 1 %`` of ``1 - lambda``).
         forgetting: ``lambda`` in (0, 1]; the per-step forgetting of a field is ``1 - (1 - lambda) w_k``.
         ridge: ``rho >= 0`` toward each field's initial parameters.
         capacity: initial array capacity (it doubles as needed).
@@ -89,6 +92,7 @@ class ReceptiveFields:
         n_out: int,
         w_gen: float = 0.3,
         w_active: float = 1e-3,
+        w_update: float = 1e-2,
         forgetting: float = 0.999,
         ridge: float = 1e-2,
         capacity: int = 64,
@@ -98,6 +102,7 @@ class ReceptiveFields:
         self.n_out = n_out
         self.w_gen = w_gen
         self.w_active = w_active
+        self.w_update = w_update
         self.forgetting = forgetting
         self.ridge = ridge
         self.capacity = capacity
@@ -107,8 +112,10 @@ class ReceptiveFields:
         widths = np.atleast_1d(np.asarray(self.widths, dtype=float))
         if widths.ndim != 1 or not np.all(np.isfinite(widths)) or np.any(widths <= 0):
             raise InvalidValueError(f"widths: expected finite values > 0, got {self.widths}")
-        if not (0 < self.w_active < self.w_gen < 1):
-            raise InvalidValueError(f"expected 0 < w_active < w_gen < 1, got {self.w_active}, {self.w_gen}")
+        if not (0 < self.w_active <= self.w_update < self.w_gen < 1):
+            raise InvalidValueError(
+                f"expected 0 < w_active <= w_update < w_gen < 1, got {self.w_active}, {self.w_update}, {self.w_gen}"
+            )
         if not 0 < self.forgetting <= 1 or self.ridge < 0:
             raise InvalidValueError(f"expected 0 < forgetting <= 1 and ridge >= 0, got {self.forgetting}, {self.ridge}")
         if self.n_ctx < 0 or self.n_out < 1:
@@ -204,16 +211,17 @@ class ReceptiveFields:
             y: target output, shape (n_out,).
             weight: the sample weight ``omega >= 0`` (e.g. a transformed reward).
         """
-        idx = local.idx
+        sel = local.w > self.w_update
+        idx, w = local.idx[sel], local.w[sel]
         if len(idx) == 0 or weight <= 0:
             return
         k = len(idx)
         phi = np.empty((k, self.n_features))
         phi[:, : self.n_ctx] = s
-        phi[:, self.n_ctx : -1] = local.dz
+        phi[:, self.n_ctx : -1] = local.dz[sel]
         phi[:, -1] = 1.0
-        om = weight * local.w
-        lam = 1.0 - (1.0 - self.forgetting) * local.w
+        om = weight * w
+        lam = 1.0 - (1.0 - self.forgetting) * w
         R = lam[:, None, None] * self._R_[idx] + om[:, None, None] * (phi[:, :, None] * phi[:, None, :])
         r = lam[:, None, None] * self._r_[idx] + om[:, None, None] * (phi[:, :, None] * y[None, None, :])
         self._R_[idx], self._r_[idx] = R, r
@@ -229,7 +237,7 @@ class ReceptiveFields:
         out = {f"{prefix}{k}": self.__dict__[f"_{k}_"][:K].copy() for k in self.STATE}
         out[f"{prefix}widths"] = 1.0 / np.sqrt(self.D_)
         out[f"{prefix}hyper"] = np.array(
-            [self.n_ctx, self.n_out, self.w_gen, self.w_active, self.forgetting, self.ridge], dtype=float
+            [self.n_ctx, self.n_out, self.w_gen, self.w_active, self.w_update, self.forgetting, self.ridge], dtype=float
         )
         return out
 
@@ -237,8 +245,8 @@ class ReceptiveFields:
     def from_state(cls, arrays: dict, prefix: str = "rf_") -> ReceptiveFields:
         """Rebuild a bank from :meth:`state`; inconsistent arrays raise ModelFileError."""
         try:
-            n_ctx, n_out, w_gen, w_act, lam, rho = arrays[f"{prefix}hyper"].tolist()
-            bank = cls(arrays[f"{prefix}widths"], int(n_ctx), int(n_out), w_gen, w_act, lam, rho)
+            n_ctx, n_out, w_gen, w_act, w_upd, lam, rho = arrays[f"{prefix}hyper"].tolist()
+            bank = cls(arrays[f"{prefix}widths"], int(n_ctx), int(n_out), w_gen, w_act, w_upd, lam, rho)
             K = len(arrays[f"{prefix}centres"])
             d, o = bank.n_features, bank.n_out
             shapes = {

@@ -62,7 +62,8 @@ class LearnerConfig:
         width_q: field width along each joint angle [rad].
         width_qd: field width along each joint velocity [rad/s] (``"q_qd"`` only).
         w_gen: allocation threshold of the activation.
-        w_active: blend/update threshold of the activation.
+        w_active: blend threshold of the activation.
+        w_update: update threshold of the activation.
         forgetting: ``lambda`` of the sufficient statistics.
         ridge: ``rho`` toward each field's initial parameters.
         sigma: exploration scale [N m^(1/2)-ish: the units of ``L xi`` times sigma are N m].
@@ -86,6 +87,7 @@ class LearnerConfig:
     width_qd: float = 0.5
     w_gen: float = 0.3
     w_active: float = 1e-3
+    w_update: float = 1e-2
     forgetting: float = 0.999
     ridge: float = 1e-2
     sigma: float = 0.3
@@ -151,7 +153,9 @@ class LearnedOSC:
             n_ctx = m
         else:
             widths, n_ctx = np.full(n, cfg.width_q), m + n
-        self.fields = ReceptiveFields(widths, n_ctx, n, cfg.w_gen, cfg.w_active, cfg.forgetting, cfg.ridge)
+        self.fields = ReceptiveFields(
+            widths, n_ctx, n, cfg.w_gen, cfg.w_active, cfg.w_update, cfg.forgetting, cfg.ridge
+        )
         self.reference, self.gains = reference, Gains(*gains)
         self.rng = np.random.default_rng(seed)
         self.tau = cfg.tau0
@@ -308,11 +312,13 @@ class LearnedOSC:
 # -- training ------------------------------------------------------------------------------------
 @dataclasses.dataclass
 class Babbling:
-    """Motor babbling (spec 10): joint PD ``u = kp (q_b - q) + kd (qd_b - qd)`` [N m] tracking
+    """Motor babbling (spec 10): joint PID ``u = kp e + kd de/dt + ki int e``, ``e = q_b - q``, [N m] tracking
     ``q_b = q_rest + sum_j a_j sin(2 pi f_j t + phi_j)`` per joint (``n_sines`` terms with
     amplitudes uniform in [0, amplitude] rad and frequencies uniform in [f_min, f_max] Hz), plus
-    the learner's exploration. The window ``sin^2`` ramps the excursion in and out so the arm
-    starts and ends at rest near ``q_rest``."""
+    the learner's exploration. A linear window ramps the excursion in and out so the arm
+    starts and ends at rest near ``q_rest``; the integral term (model-free, not in the spec's
+    prototype) removes the gravity sag of the PD (0.16 m at the tool on planar3), so the
+    learned law takes over on the reference instead of 0.16 m away from it."""
 
     amplitude: float = 0.15
     f_min: float = 0.05
@@ -320,6 +326,7 @@ class Babbling:
     n_sines: int = 3
     kp: float = 300.0
     kd: float = 35.0
+    ki: float = 300.0
     ramp_s: float = 2.0
 
     def plan(self, q_rest, duration, rng):
@@ -385,12 +392,14 @@ def train(
     hist = History()
     n_b, n_t = int(round(babble_s / dt)), int(round(track_s / dt))
     err = 0.0
+    e_int = np.zeros(robot.nv)
     for k in range(n_b + n_t):
         t = sim.time
         snap = robot.kinematics(sim.q, sim.v)
         if k < n_b:
             qb, qdb = plan(t)
-            u = bab.kp * (qb - snap.q) + bab.kd * (qdb - snap.v)
+            e_int += (qb - snap.q) * dt
+            u = bab.kp * (qb - snap.q) + bab.kd * (qdb - snap.v) + bab.ki * e_int
             u = learner._explore(snap, u, None, None, None, True) if learner.config.sigma > 0 else u
             learner.record(snap, u)
         else:

@@ -90,8 +90,7 @@ def solve_normal(R, r, ridge: float, prior) -> np.ndarray:
     Falls back to least squares (minimum norm) when the system is singular (``rho = 0`` and
     unexcited directions).
     """
-    d = R.shape[-1]
-    A = R + ridge * np.eye(d)
+    A = R + ridge * _eye(R.shape[-1])
     b = r + ridge * prior
     try:
         return np.linalg.solve(A, b)
@@ -99,6 +98,18 @@ def solve_normal(R, r, ridge: float, prior) -> np.ndarray:
         if A.ndim == 2:
             return np.linalg.lstsq(A, b, rcond=None)[0]
         return np.stack([np.linalg.lstsq(a, bb, rcond=None)[0] for a, bb in zip(A, b, strict=True)])
+
+
+_EYES: dict = {}
+
+
+def _eye(d: int) -> np.ndarray:
+    # the solve runs every control step on small systems: skip rebuilding the identity
+    eye = _EYES.get(d)
+    if eye is None:
+        eye = _EYES[d] = np.eye(d)
+        eye.flags.writeable = False
+    return eye
 
 
 class RewardWeightedRegression:

@@ -104,7 +104,7 @@ def test_state_round_trip_gives_identical_predictions_and_corrupt_state_is_an_er
 def test_bad_inputs():
     with pytest.raises(InvalidValueError, match="widths"):
         ReceptiveFields([0.1, -1.0], 1, 1)
-    with pytest.raises(InvalidValueError, match="w_active < w_gen"):
+    with pytest.raises(InvalidValueError, match="w_update < w_gen"):
         ReceptiveFields([0.1], 1, 1, w_gen=0.001)
     bank = _bank()
     with pytest.raises(ShapeError, match=r"expected shape \(3,\), got \(2,\)"):

@@ -48,8 +48,12 @@ class OperationalSpaceController:
         """The :class:`~osc.laws.Command` at time ``t`` [s] and snapshot ``snap``."""
         u1 = None if self.posture is None else self.posture(snap)
         task = self.task
-        A, Adot_v = (None, None) if task is None else (task.jacobian(snap), task.jdot_v(snap))
-        self.last = pointwise_optimal(snap, self.xdd_ref(t, snap), self.metric, u1, A, Adot_v)
+        if task is None:
+            self.last = pointwise_optimal(snap, self.xdd_ref(t, snap), self.metric, u1)
+        else:
+            A, Adot_v = task.jacobian(snap), task.jdot_v(snap)
+            xdd = self.xdd_ref(t, snap)
+            self.last = pointwise_optimal(snap, xdd, self.metric, u1, A, Adot_v, task.eps_sigma)
         self.last_snapshot = snap
         return self.last
 

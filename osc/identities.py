@@ -55,13 +55,21 @@ class Case:
 
 
 def make_case(robot, rng) -> Case:
-    """A random :class:`Case` from ``rng`` (a seed or ``numpy.random.Generator``)."""
+    """A random :class:`Case` from ``rng`` (a seed or ``numpy.random.Generator``).
+
+    The identities hold for the exact (undamped) laws, so states where any metric's law or the
+    resolved-velocity law would damp (close to a singularity) are redrawn.
+    """
     rng = np.random.default_rng(rng)
-    q, v = robot.random_state(rng)
-    snap = robot.kinematics(q, v)
     n, m = robot.nv, robot.m
-    X = rng.normal(size=(n, n))
-    return Case(robot, snap, rng.normal(size=m), 5.0 * rng.normal(size=n), X @ X.T + n * np.eye(n), rng)
+    while True:
+        q, v = robot.random_state(rng)
+        snap = robot.kinematics(q, v)
+        X = rng.normal(size=(n, n))
+        case = Case(robot, snap, rng.normal(size=m), 5.0 * rng.normal(size=n), X @ X.T + n * np.eye(n), rng)
+        laws = [pointwise_optimal(snap, case.xdd_ref, metric_arg(case, k)) for k in METRICS]
+        if all(c.damping == 0.0 for c in laws) and resolved_velocity(snap, np.zeros(m)).damping == 0.0:
+            return case
 
 
 @dataclasses.dataclass(frozen=True)

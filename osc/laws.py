@@ -11,10 +11,20 @@ Schaal 2008, eq. (2.3) of the spec):
 
 With ``A = J`` and ``b = xdd_ref - Jdot v``. The hot path uses the root-free form (2.2):
 ``u* = u1 + W G^{-1} (b~ - A~ u1)`` with ``W = N^{-1} A~^T`` and ``G = A~ W = B B^T``, solved
-through one symmetric eigendecomposition of the small m x m matrix G. Its eigenvalues give
-``sigma_min(B)`` for free, and near a singularity the variable damping of Nakamura & Hanafusa
-(``lambda^2 = lambda_max^2 (1 - (sigma_min/eps)^2)`` when ``sigma_min < eps``) replaces
-``G^{-1}`` by ``(G + lambda^2 I)^{-1}``, which keeps ``u`` bounded.
+through the eigenvalues of the small m x m matrix G, which give ``sigma_min(B)`` for free.
+Near a singularity the variable damping of Nakamura & Hanafusa
+(``lambda^2 = lambda_max^2 (1 - (sigma_min/eps)^2)`` when ``sigma_min < eps``, spec section
+2.6) replaces ``G^{-1}`` by ``(G + lambda^2 I)^{-1}``, which bounds the task part:
+``||N^{1/2}(u - u1)|| <= ||b~ - A~ u1|| / (2 lambda)``. For the torque laws ``eps`` and
+``lambda_max`` are relative to ``sigma_max(B)``: B's units differ with N (m/s^2 per N m for
+N = I, per N m / sqrt(kg m^2) for N = M^-1, ...), and a ratio is the same knob for every metric.
+With ``eps = 0.02``, ``lambda_max = 0.1`` no state of the default figure-eights is damped
+(their smallest ratio is 0.075, the panda under N = I) and about 1 % of random states within
+the limits are (the panda under N = M^-2: 1st percentile 0.026). A planar3 driven over 4 s
+towards a point 2 cm out of reach stays bounded: peaks of 620 N m (Khatib), 390 N m (resolved
+acceleration); the absolute thresholds 1e-3 / 1e-2 used before let Khatib reach 8e5 N m there
+and the other two blow up the simulation. Bounded is not within the torque limits: that is
+the QP's job (:mod:`osc.qp`).
 """
 
 from __future__ import annotations
@@ -31,10 +41,10 @@ from robots.errors import NonFiniteError
 
 from .metrics import Metric, get_metric
 
-EPS_SIGMA = 1e-3
-"""Damping starts when sigma_min(B) falls below this (units of B: m/s^2 per unit of N^{1/2} u)."""
-LAMBDA_MAX = 1e-2
-"""Largest damping lambda (same units as sigma_min)."""
+EPS_SIGMA = 0.02
+"""The torque laws damp when ``sigma_min(B) < EPS_SIGMA * sigma_max(B)`` (a ratio, [-])."""
+LAMBDA_MAX = 0.1
+"""Largest damping ``lambda`` of the torque laws, relative to ``sigma_max(B)`` [-]."""
 
 
 class Command(NamedTuple):
@@ -87,19 +97,28 @@ def task_terms(snap, xdd_ref, A=None, Adot_v=None):
 
 
 def solve_constrained(
-    At, bt, W, u1, eps: float = EPS_SIGMA, lambda_max: float = LAMBDA_MAX, lam2: float | None = None
+    At,
+    bt,
+    W,
+    u1,
+    eps: float = EPS_SIGMA,
+    lambda_max: float = LAMBDA_MAX,
+    lam2: float | None = None,
+    relative: bool = True,
 ) -> Command:
     """``u = u1 + W (G + lambda^2 I)^{-1} (b~ - A~ u1)`` with ``G = A~ W``, and diagnostics.
 
     ``W = N^{-1} A~^T`` (n, m). Shared by every member of the point-wise optimal family and by
     the resolved-velocity laws (:mod:`osc.velocity`), where ``A~ = J``, ``b~ = xd_ref`` and
     ``W = W_v^{-1} J^T``. ``lambda^2`` is the variable damping of ``sigma_min`` (``eps``,
-    ``lambda_max``) unless ``lam2`` fixes it. ``u1`` may be None (zero).
+    ``lambda_max``; relative to ``sigma_max`` unless ``relative=False``) unless ``lam2`` fixes
+    it. ``u1`` may be None (zero).
     """
-    return _solve(At, bt if u1 is None else bt - At @ u1, W, u1, At, eps, lambda_max, lam2)
+    d = bt if u1 is None else bt - At @ u1
+    return _solve(At, d, W, u1, At, eps, lambda_max, lam2, relative)
 
 
-def _solve(At, d, W, u1, Au1_source, eps, lambda_max, lam2) -> Command:
+def _solve(At, d, W, u1, Au1_source, eps, lambda_max, lam2, relative=False) -> Command:
     r"""The shared core: ``y = (G + lambda^2 I)^{-1} d``, ``u = u1 + W y``.
 
     Cost on the 1 kHz path (panda, m = 3): LAPACK ``dsyev`` for the eigenvalues of the m x m
@@ -110,9 +129,13 @@ def _solve(At, d, W, u1, Au1_source, eps, lambda_max, lam2) -> Command:
     when undamped.
     """
     G = At @ W
-    e0 = _syev(G, 0)[0][0]  # eigenvalues only (compute_v=0, positional: keyword parsing costs)
+    evals = _syev(G, 0)[0]  # eigenvalues only (compute_v=0, positional: keyword parsing costs)
+    e0 = evals[0]
     sigma_min = math.sqrt(e0) if e0 > 0.0 else 0.0
     if lam2 is None:
+        if relative:  # thresholds in units of sigma_max(B): the same for every metric N
+            scale = math.sqrt(max(evals[-1], 0.0))
+            eps, lambda_max = eps * scale, lambda_max * scale
         lam2 = 0.0 if sigma_min >= eps else variable_damping(sigma_min, eps, lambda_max)
     if lam2 == 0.0:
         _, y, info = _posv(G, d)
@@ -143,7 +166,16 @@ def _min_norm_solve(G, d) -> np.ndarray:
     return V[:, keep] @ ((V[:, keep].T @ d) / evals[keep])
 
 
-def pointwise_optimal(snap, xdd_ref, metric="khatib", u1=None, A=None, Adot_v=None) -> Command:
+def pointwise_optimal(
+    snap,
+    xdd_ref,
+    metric="khatib",
+    u1=None,
+    A=None,
+    Adot_v=None,
+    eps: float = EPS_SIGMA,
+    lambda_max: float = LAMBDA_MAX,
+) -> Command:
     r"""The point-wise optimal law for metric N, with null-space preference ``u1``.
 
     Args:
@@ -153,6 +185,8 @@ def pointwise_optimal(snap, xdd_ref, metric="khatib", u1=None, A=None, Adot_v=No
             ``"min_torque"`` (N = I), an SPD matrix (n, n), a callable ``snap -> N``, or a Metric.
         u1: joint-space preference [N m], shape (n,) (e.g. a posture controller); zero if omitted.
         A, Adot_v: another task's Jacobian (m, n) and ``Adot v`` (m,); default the snapshot's.
+        eps, lambda_max: variable-damping threshold and largest damping, relative to
+            ``sigma_max(B)`` (module docstring); a task's own values are ``Task.eps_sigma``.
 
     Returns:
         :class:`Command`. Exactly ``A qdd = xdd_ref - Adot_v`` under ``qdd = M^{-1}(u - h)``
@@ -175,7 +209,7 @@ def pointwise_optimal(snap, xdd_ref, metric="khatib", u1=None, A=None, Adot_v=No
         if type(u1) is not np.ndarray or u1.shape != (n,):
             u1 = as_vector(u1, n, "u1")
         d = (xdd - Adot_v) + At @ (snap.h - u1)  # b~ - A~ u1 in one product
-    cmd = _solve(At, d, met.inv_times_task(snap, A, At), u1, At, EPS_SIGMA, LAMBDA_MAX, None)
+    cmd = _solve(At, d, met.inv_times_task(snap, A, At), u1, At, eps, lambda_max, None, True)
     u = cmd.u
     if not math.isfinite(u @ u):  # NaN/inf in any input flows into u: one check, not one per input
         _raise_non_finite(u, xdd_ref=(xdd_ref, m), u1=(u1, n))

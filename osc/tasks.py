@@ -38,6 +38,7 @@ import pinocchio as pin
 from robots.checks import as_vector
 from robots.errors import InvalidValueError, UnknownNameError
 
+from .laws import EPS_SIGMA
 from .references import DEFAULT_GAINS, Gains, Target, reference_acceleration
 
 
@@ -51,6 +52,8 @@ class Task:
 
     name = "task"
     rows: tuple[int, ...] = ()
+    eps_sigma = EPS_SIGMA
+    """Relative damping threshold this task hands the torque laws (see :mod:`osc.laws`)."""
 
     def __init__(self) -> None:
         rows = self.rows
@@ -120,6 +123,11 @@ class Pose(Task):
 
     name = "pose"
     rows = (0, 1, 2, 3, 4, 5)
+    eps_sigma = 1e-3
+    """Six rows on seven joints, in mixed units (m and rad): ``sigma_min/sigma_max`` of B is
+    ~0.02 (N = M^-1) and ~0.002 (N = I) in ordinary Panda states, so the position tasks'
+    0.05 would damp almost everywhere. The undamped law does not depend on how the rows are
+    scaled; only where damping starts does."""
 
     def coordinates(self, snap) -> np.ndarray:
         return np.concatenate([snap.pos, pin.log3(snap.R)])

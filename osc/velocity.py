@@ -123,7 +123,7 @@ def weighted_rate(
         if not (np.isfinite(damping) and damping >= 0):
             raise InvalidValueError(f"damping: expected a fixed lambda >= 0 or None (variable), got {damping}")
         lam2 = float(damping) ** 2
-    return RateCommand(*solve_constrained(J, xd_ref, Winv_JT, qd0, eps, lambda_max, lam2))
+    return RateCommand(*solve_constrained(J, xd_ref, Winv_JT, qd0, eps, lambda_max, lam2, relative=False))
 
 
 def pseudoinverse_rate(J, xd_ref, qd0=None, damping=None) -> RateCommand:

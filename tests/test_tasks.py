@@ -100,7 +100,9 @@ def test_pose_task_in_the_law_satisfies_the_6d_constraint():
     snap = PANDA.kinematics(q, v)
     pose = Pose()
     xdd = np.random.default_rng(9).normal(size=6)
-    u = pointwise_optimal(snap, xdd, "khatib", A=pose.jacobian(snap), Adot_v=pose.jdot_v(snap)).u
+    cmd = pointwise_optimal(snap, xdd, "khatib", A=pose.jacobian(snap), Adot_v=pose.jdot_v(snap), eps=pose.eps_sigma)
+    assert cmd.damping == 0.0, f"{cmd.sigma_min=}"
+    u = cmd.u
     qdd = pin.aba(PANDA.model, PANDA.model.createData(), q, v, u)
     assert np.abs(pose.jacobian(snap) @ qdd + pose.jdot_v(snap) - xdd).max() < 1e-9
 

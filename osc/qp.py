@@ -57,7 +57,7 @@ Fallbacks (never silent, never NaN)
 
 A level is accepted when its solve reports "solved"; at the soft levels an inexact solve (maximum
 iterations, "solved inaccurate") is also accepted if it meets the bounds to :data:`ACCEPT_TOL`.
-The soft levels are solved without polishing (see :meth:`PersistentOSQP.solve`).
+The soft levels solve the task in slack form (see :class:`_OSQPProblem`), polished as well.
 
 The :class:`QPCommand` says which level ran (``fallback`` is True beyond level 1), the task
 residual, the active bounds and the solver status.
@@ -85,7 +85,7 @@ from robots.checks import as_vector
 from robots.errors import InvalidValueError, UnknownNameError
 
 from .controllers import OperationalSpaceController
-from .laws import pointwise_optimal, task_terms
+from .laws import pointwise_optimal, solve_constrained, task_terms
 from .metrics import get_metric
 from .references import DEFAULT_GAINS, Gains, Reference
 
@@ -273,75 +273,63 @@ class Raw(NamedTuple):
     iterations: int
 
 
-def soft_cost(data: QPData, weight: float) -> tuple[np.ndarray, np.ndarray]:
-    """``(P + 2 w A~^T A~, q - 2 w A~^T b~)`` with ``w = weight tr(P) / tr(2 A~ A~^T)``."""
-    AtA = data.At.T @ data.At
-    w = weight * np.trace(data.P) / max(2.0 * np.trace(AtA), 1e-300)
-    return data.P + (2.0 * w) * AtA, data.q - (2.0 * w) * (data.At.T @ data.bt)
+def soft_weight(data: QPData, weight: float | None = None) -> float:
+    """``w = weight tr(N) / tr(A~ A~^T)`` (``weight`` default :data:`SOFT_WEIGHT`)."""
+    weight = SOFT_WEIGHT if weight is None else weight
+    return weight * float(np.trace(data.P)) / max(float(np.sum(data.At * data.At)), 1e-300)
 
 
-class PersistentOSQP:
-    """One native OSQP problem kept alive across steps (the fast default back end).
+class _OSQPProblem:
+    r"""One native OSQP problem with a fixed pattern, for the hard level (``slack=False``) or the
+    soft levels (``slack=True``).
 
-    Variables u (n,); constraint rows ``[A~ (m); I (n); M^{-1} (n)]``, set up once with a dense
-    pattern for A~ and M^{-1} and the identity for the torque box, so every step is an
-    ``update(Px, q, Ax, l, u)`` plus a warm-started, polished solve. The soft levels reuse the
-    same problem: the task rows get infinite bounds and the task enters P and q.
+    Variables ``z = u`` (n,) or ``z = (u, s)`` (n + m,). Rows ``[A~ (m); I (n); M^{-1} (n)]``, and
+    with the slack ``[A~, -I]`` in the task rows, so that ``s = A~ u - b~`` and the cost
+    ``1/2 (u - u1)^T N (u - u1) + 1/2 w ||s||^2``. The slack form keeps P block-diagonal (OSQP's
+    scaling equilibrates the blocks, which ``N + w A~^T A~`` defeats) and always has an
+    equality row, so polishing always has an active set to work on.
     """
 
-    def __init__(self, eps: float = EPS, max_iter: int = 4000, **settings) -> None:
-        self.settings = dict(
-            eps_abs=eps, eps_rel=eps, polishing=True, warm_starting=True, verbose=False, max_iter=max_iter,
-            adaptive_rho_interval=25, polish_refine_iter=3, check_termination=5,  # fixed rho interval: deterministic
-        )  # fmt: skip
-        self.settings.update(settings)
-        self._prob = None
-        self._shape = None
-
-    def _setup(self, n: int, m: int) -> None:
+    def __init__(self, n: int, m: int, slack: bool, settings: dict) -> None:
         import osqp
         import scipy.sparse as spa
 
+        k = m if slack else 0
         rows, cols = np.tril_indices(n)  # (rows >= cols) in row order == upper triangle in CSC order
-        self._p_idx = cols * n + rows  # flat index of P[cols, rows] = P[i <= j] by column j
-        P = spa.csc_matrix((np.ones(len(rows)), cols, np.r_[0, np.cumsum(np.arange(1, n + 1))]), shape=(n, n))
+        self.p_idx = cols * n + rows  # flat index of P[cols, rows] = P[i <= j] by column j
+        p_ptr = np.r_[0, np.cumsum(np.arange(1, n + 1)), n * (n + 1) // 2 + np.arange(1, k + 1)]
+        p_ind = np.r_[cols, n + np.arange(k)]
+        self.px = np.ones(len(p_ind))
+        P = spa.csc_matrix((self.px.copy(), p_ind, p_ptr), shape=(n + k, n + k))
         per_col = m + 1 + n
-        indices = np.concatenate([np.r_[np.arange(m), m + j, m + n + np.arange(n)] for j in range(n)])
-        self._ax = np.zeros((n, per_col))  # column j of A in CSC order: A~[:, j], 1, M^-1[:, j]
-        self._ax[:, m] = 1.0
-        self._ax[:, m + 1 :] = np.eye(n) + 1.0  # any non-zero values fix the pattern
-        self._ax[:, :m] = 1.0
-        A = spa.csc_matrix((self._ax.ravel().copy(), indices, per_col * np.arange(n + 1)), shape=(m + 2 * n, n))
-        self._inf, self._inf_n = np.full(m, _INF), np.full(n, _INF)
-        self._prob = osqp.OSQP(algebra="builtin")
+        self.ax = np.ones((n, per_col))  # column j of A in CSC order: A~[:, j], 1, M^-1[:, j]
+        self.ax_full = np.r_[self.ax.ravel(), -np.ones(k)]  # then -1 in task row i for s_i
+        a_ind = np.r_[np.concatenate([np.r_[np.arange(m), m + j, m + n + np.arange(n)] for j in range(n)]),
+                      np.arange(k)]  # fmt: skip
+        a_ptr = np.r_[per_col * np.arange(n + 1), n * per_col + np.arange(1, k + 1)]
+        A = spa.csc_matrix((self.ax_full.copy(), a_ind, a_ptr), shape=(m + 2 * n, n + k))
+        self.prob = osqp.OSQP(algebra="builtin")
         lo = np.r_[np.zeros(m), -np.ones(n), -np.full(n, 10.0)]
-        self._prob.setup(P, np.zeros(n), A, lo, -lo, **self.settings)
-        self._polishing = self.settings["polishing"]
-        self._shape = (n, m)
+        self.prob.setup(P, np.zeros(n + k), A, lo, -lo, **settings)
+        self.n, self.m, self.k = n, m, k
+        self.q = np.zeros(n + k)
 
-    def solve(self, data: QPData, level: str) -> Raw:
-        n, m = data.At.shape[1], data.At.shape[0]
-        if self._shape != (n, m):
-            self._setup(n, m)
-        if level == HARD:
-            P, q, tl, tu = data.P, data.q, data.bt, data.bt
+    def solve(self, P, q, At, C, w: float, lo, up) -> Raw:
+        n, m, k = self.n, self.m, self.k
+        self.ax[:, :m] = At.T
+        self.ax[:, m + 1 :] = C.T
+        if k:
+            self.px[: len(self.p_idx)] = P.ravel()[self.p_idx]
+            self.px[len(self.p_idx) :] = w
+            self.ax_full[: self.ax.size] = self.ax.ravel()
+            self.q[:n] = q
+            Px, Ax, q = self.px, self.ax_full, self.q
         else:
-            (P, q), tl, tu = soft_cost(data, SOFT_WEIGHT), -self._inf, self._inf
-        polish = level == HARD and self.settings["polishing"]
-        if polish != self._polishing:
-            # OSQP prints "Polishing not needed" to C stdout (whatever `verbose`) when no bound is
-            # active, which happens at the soft levels; their solution is kept at eps accuracy
-            self._prob.update_settings(polishing=polish)
-            self._polishing = polish
-        cl, cu = (data.cl, data.cu) if level != SOFT_TORQUE_ONLY else (-self._inf_n, self._inf_n)
-        self._ax[:, :m] = data.At.T
-        self._ax[:, m + 1 :] = data.C.T
-        Px, Ax = P.ravel()[self._p_idx], self._ax.ravel()
-        lo, up = np.concatenate((tl, data.lb, cl)), np.concatenate((tu, data.ub, cu))
-        solver = getattr(self._prob, "_solver", None)
+            Px, Ax = P.ravel()[self.p_idx], self.ax.ravel()
+        solver = getattr(self.prob, "_solver", None)
         if solver is None or not hasattr(solver, "update_data_mat"):  # another osqp release: public API
-            self._prob.update(Px=Px, q=q, Ax=Ax, l=lo, u=up)
-            res = self._prob.solve(raise_error=False)
+            self.prob.update(Px=Px, q=q, Ax=Ax, l=lo, u=up)
+            res = self.prob.solve(raise_error=False)
             info, x = res.info, res.x
         else:
             # the osqp 1.x wrapper's update()/solve() add about 13 us of Python per step
@@ -350,8 +338,54 @@ class PersistentOSQP:
             solver.update_data_mat(P_x=Px, P_i=None, A_x=Ax, A_i=None)
             solver.solve()
             info, x = solver.info, solver.solution.x
+        x = x[:n]
         finite = bool(np.isfinite(x).all())
         return Raw(np.array(x) if finite else None, finite and info.status_val == 1, info.status, int(info.iter))
+
+
+class PersistentOSQP:
+    """Native OSQP problems kept alive across steps (the fast default back end).
+
+    The hard level has variables u (n,) and constraint rows ``[A~ (m); I (n); M^{-1} (n)]``, set
+    up once with a dense pattern for A~ and M^{-1} and the identity for the torque box, so every
+    step is an ``update(Px, q, Ax, l, u)`` plus a warm-started, polished solve. The soft levels
+    have a second problem of the same kind with the task slack (:class:`_OSQPProblem`), created
+    at the first fallback and warm-started from the previous one.
+
+    ``rescue``: a qpsolvers solver (default DAQP, if installed) for the rare solves OSQP leaves
+    undecided (maximum iterations, "solved inaccurate"); None to disable. A primal
+    infeasibility certificate is final.
+    """
+
+    def __init__(self, eps: float = EPS, max_iter: int = 4000, rescue: str | None = "daqp", **settings) -> None:
+        self.settings = dict(
+            eps_abs=eps, eps_rel=eps, polishing=True, warm_starting=True, verbose=False, max_iter=max_iter,
+            adaptive_rho_interval=25, polish_refine_iter=10, check_termination=5,  # fixed rho interval: deterministic
+        )  # fmt: skip
+        self.settings.update(settings)
+        self._problems: dict = {}
+        self.rescue = None
+        if rescue is not None:
+            try:
+                self.rescue = QpsolversBackend(rescue)
+            except SolverUnavailableError:
+                pass  # no safety net: an undecided OSQP solve moves on to the next level
+
+    def solve(self, data: QPData, level: str) -> Raw:
+        m, n = data.At.shape
+        slack = level != HARD
+        prob = self._problems.get(slack)
+        if prob is None or (prob.n, prob.m) != (n, m):
+            prob = self._problems[slack] = _OSQPProblem(n, m, slack, self.settings)
+        cl, cu = (data.cl, data.cu) if level != SOFT_TORQUE_ONLY else (np.full(n, -_INF), np.full(n, _INF))
+        lo, up = np.concatenate((data.bt, data.lb, cl)), np.concatenate((data.bt, data.ub, cu))
+        raw = prob.solve(data.P, data.q, data.At, data.C, soft_weight(data) if slack else 0.0, lo, up)
+        if raw.ok or raw.status == "primal infeasible" or self.rescue is None:
+            return raw
+        # undecided (maximum iterations, inaccurate): ADMM can stall on these degenerate small
+        # problems, an active-set solver settles them exactly; this runs in rare steps only
+        saved = self.rescue.solve(data, level)
+        return saved._replace(status=f"osqp {raw.status}; {self.rescue.solver} {saved.status}")
 
 
 class QpsolversBackend:
@@ -368,29 +402,31 @@ class QpsolversBackend:
             self.settings = dict(eps_abs=EPS, eps_rel=EPS, polishing=True)
 
     def solve(self, data: QPData, level: str) -> Raw:
+        r"""The same problems as :class:`PersistentOSQP`: at the soft levels in ``z = (u, s)``
+        with ``A~ u - s = b~`` and the cost ``1/2 u^T N u + q^T u + 1/2 w ||s||^2``."""
         import qpsolvers
 
-        n = len(data.q)
-        P, q = (data.P, data.q) if level == HARD else soft_cost(data, SOFT_WEIGHT)
-        G = h = A = b = None
+        m, n = data.At.shape
+        P, q, A, b, lb, ub, C = data.P, data.q, data.At, data.bt, data.lb, data.ub, data.C
+        if level != HARD:
+            k = m
+            P = np.block([[P, np.zeros((n, k))], [np.zeros((k, n)), soft_weight(data) * np.eye(k)]])
+            q, A = np.r_[q, np.zeros(k)], np.hstack([A, -np.eye(k)])
+            lb, ub, C = np.r_[lb, np.full(k, -np.inf)], np.r_[ub, np.full(k, np.inf)], np.hstack([C, np.zeros((n, k))])
+        G = h = None
         if level != SOFT_TORQUE_ONLY:
-            G, h = np.vstack([data.C, -data.C]), np.r_[data.cu, -data.cl]
-        if level == HARD:
-            A, b = data.At, data.bt
-        problem = qpsolvers.Problem(0.5 * (P + P.T), q, G, h, A, b, data.lb, data.ub)
-        settings = self.settings
-        if level != HARD and "polishing" in settings:  # see PersistentOSQP.solve
-            settings = {**settings, "polishing": False}
+            G, h = np.vstack([C, -C]), np.r_[data.cu, -data.cl]
+        problem = qpsolvers.Problem(0.5 * (P + P.T), q, G, h, A, b, lb, ub)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # the status goes into the result instead
             try:
-                sol = qpsolvers.solve_problem(problem, solver=self.solver, **settings)
+                sol = qpsolvers.solve_problem(problem, solver=self.solver, **self.settings)
             except Exception as exc:  # a solver error on an infeasible problem is a status, not a crash
                 return Raw(None, False, f"error: {type(exc).__name__}: {exc}", 0)
-        x = sol.x
-        finite = x is not None and np.shape(x) == (n,) and bool(np.isfinite(x).all())
+        x = None if sol.x is None else np.asarray(sol.x, dtype=float)[:n]
+        finite = x is not None and x.shape == (n,) and bool(np.isfinite(x).all())
         ok = finite and bool(sol.found)
-        return Raw(np.array(x, dtype=float) if finite else None, ok, "solved" if ok else "not solved", 0)
+        return Raw(x if finite else None, ok, "solved" if ok else "not solved", 0)
 
 
 def make_backend(solver: str | None = None, **settings):
@@ -586,19 +622,21 @@ def analytic_agreement(
     snap, xdd_ref, u1, metrics=("khatib", "resolved_acceleration", "min_torque"), solver=None
 ) -> float:
     r"""Spec check 8: the worst relative difference ``||u_QP - u*|| / ||u*||`` over ``metrics``
-    between the QP law (loose torque bounds, the robot's joint limits; persistent OSQP at
-    ``eps = 1e-9`` unless ``solver`` names a qpsolvers solver) and the analytic law (2.3).
+    between the QP law (bounds that cannot bind; persistent OSQP at ``eps = 1e-9`` unless
+    ``solver`` names a qpsolvers solver) and the analytic law (2.3), undamped (the QP solves
+    the exact problem; near a singularity the analytic law's damping would differ on purpose).
 
     ``inf`` when a bound is active or the QP falls back (then the two are not meant to agree).
     """
     limits = QPLimits(-1e6 * np.ones(len(snap.q)), 1e6 * np.ones(len(snap.q)), *_far_joint_limits(snap))
     settings = {"eps": 1e-9} if solver is None else {}
+    At, bt = task_terms(snap, xdd_ref)
     worst = 0.0
     for metric in metrics:
         cmd = QPLaw(limits, metric, solver, **settings)(snap, xdd_ref, u1)
         if cmd.fallback or cmd.active_torque.any() or cmd.active_joint.any():
             return math.inf
-        ref = pointwise_optimal(snap, xdd_ref, metric, u1).u
+        ref = solve_constrained(At, bt, get_metric(metric).inv_times(snap, At.T), u1, lam2=0.0).u
         worst = max(worst, float(np.linalg.norm(cmd.u - ref) / max(np.linalg.norm(ref), 1e-300)))
     return worst
 

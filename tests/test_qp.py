@@ -34,8 +34,8 @@ AGREE_RTOL = 1e-6  # issue 4 / spec check 8
 def _states(robot, k, seed):
     rng = np.random.default_rng(seed)
     for _ in range(k):
-        q, v = robot.random_state(rng, margin=0.1, speed=0.3)
-        yield robot.kinematics(q, v), rng.normal(size=robot.m), rng.normal(size=robot.nv)
+        q, v = robot.random_state(rng, margin=0.1, speed=0.5)
+        yield robot.kinematics(q, v), rng.normal(size=robot.m), 5.0 * rng.normal(size=robot.nv)
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
@@ -44,15 +44,23 @@ def _states(robot, k, seed):
 def test_equals_analytic_law_without_active_bounds(name, metric, backend):
     robot = ROBOTS[name]
     solver, settings = BACKENDS[backend]
-    law = QPLaw(QPLimits.from_robot(robot, torque_limit_scale=1e3), metric, solver, **settings)
-    for k, (snap, xdd, u1) in enumerate(_states(robot, 8, seed=3)):
+    # bounds that cannot bind: 1000x the torque, joint limits 100 rad and 100x the speed away
+    far = QPLimits.from_robot(robot, torque_limit_scale=1e3)
+    far = far._replace(q_min=far.q_min - 100.0, q_max=far.q_max + 100.0, v_max=100.0 * far.v_max)
+    law = QPLaw(far, metric, solver, **settings)
+    undamped = 0
+    for k, (snap, xdd, u1) in enumerate(_states(robot, 12, seed=0)):
         ref = pointwise_optimal(snap, xdd, metric, u1)
+        if ref.damping > 0:
+            continue  # near a singularity the analytic law is damped on purpose; the QP is exact
+        undamped += 1
         cmd = law(snap, xdd, u1)
         assert cmd.level == HARD and not cmd.fallback, f"{name=} {k=} {cmd.level=} {cmd.status=}"
         assert not cmd.active_torque.any() and not cmd.active_joint.any(), f"{name=} {k=}: a bound is active"
         rel = np.linalg.norm(cmd.u - ref.u) / np.linalg.norm(ref.u)
         assert rel <= AGREE_RTOL, f"{name=} {metric=} {backend=} {k=} {rel=:.2e}"
         assert cmd.residual <= 1e-6 * (1 + np.linalg.norm(xdd)), f"{name=} {k=} {cmd.residual=}"
+    assert undamped >= 8, f"{name=} {metric=}: only {undamped} undamped states"
 
 
 @pytest.mark.parametrize("name", ROBOTS)

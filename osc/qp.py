@@ -67,9 +67,11 @@ Back ends
 
 ``solver=None`` (default): one native OSQP problem kept alive across steps
 (:class:`PersistentOSQP`): set up once with a fixed sparsity pattern, then ``update`` of the
-matrix values and vectors, warm start, polishing on, ``algebra="builtin"``. ``solver="daqp"``,
-``"osqp"``, ...: ``qpsolvers.solve_problem`` with that solver, rebuilt at every call
-(:class:`QpsolversBackend`). Both solve the same data and agree within solver tolerance.
+matrix values and vectors, warm start, polishing on, ``algebra="builtin"`` (a second one, in
+slack form, for the soft levels). Where OSQP leaves a solve undecided (maximum iterations,
+"solved inaccurate"), DAQP settles it if installed. ``solver="daqp"``, ``"osqp"``, ...:
+``qpsolvers.solve_problem`` with that solver, rebuilt at every call (:class:`QpsolversBackend`).
+Both solve the same data and agree within solver tolerance.
 """
 
 from __future__ import annotations
@@ -232,12 +234,9 @@ def joint_acceleration_bounds(q, v, q_min, q_max, v_max, decel, T: float) -> tup
     room = np.maximum(np.concatenate((q_max - q, q - q_min)), 0.0)
     speed = np.minimum(np.sqrt(DT * DT + 2.0 * D2 * room) - DT, np.concatenate((v_max, v_max)))
     w = np.maximum(speed - np.concatenate((v, -v)), -DT) / T
-    hi, lo = w[:n], -w[n:]
-    bad = lo > hi
-    if bad.any():  # both sides conflict only in a range narrower than one step's travel
-        mid = 0.5 * (lo + hi)
-        return np.where(bad, mid, lo), np.where(bad, mid, hi)
-    return lo, hi
+    hi = w[:n]
+    # the sides conflict only in a range narrower than one step's travel: then a_lo = a_hi
+    return np.minimum(-w[n:], hi), hi
 
 
 class QPData(NamedTuple):
@@ -567,6 +566,9 @@ class QPOperationalSpaceController(OperationalSpaceController):
 
     def reset(self) -> None:
         """Zero the counters of :meth:`summary`."""
+        lim = self.law.limits  # 1 / bound on each side (0 for a bound that allows no torque that way)
+        self._inv_hi = np.divide(1.0, lim.u_hi, out=np.zeros(len(lim.u_hi)), where=lim.u_hi > 0)
+        self._inv_lo = np.divide(1.0, lim.u_lo, out=np.zeros(len(lim.u_lo)), where=lim.u_lo < 0)
         self._steps = self._fallbacks = self._violations = 0
         self._kinds = {"torque": 0, "position": 0, "velocity": 0}
         self._max_over = 0.0
@@ -580,7 +582,7 @@ class QPOperationalSpaceController(OperationalSpaceController):
         self.last = cmd = self.law(snap, self.xdd_ref(t, snap), u1, A, Adot_v)
         self.last_snapshot = snap
         lim = self.law.limits
-        over = float(np.max(np.maximum(cmd.u / lim.u_hi, cmd.u / lim.u_lo)))  # |u_i| / limit_i
+        over = float(np.max(np.maximum(cmd.u * self._inv_hi, cmd.u * self._inv_lo)))  # |u_i| / limit_i
         bad = (
             over > 1.0,
             bool(np.any(snap.q < lim.q_min) or np.any(snap.q > lim.q_max)),

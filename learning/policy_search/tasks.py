@@ -38,6 +38,8 @@ class Settings:
         power_variance: PoWER's initial exploration variance per parameter [theta units^2];
             bounded to ``power_bounds`` times it (sample code: 0.1 and 10).
         n_best: rollouts reused by PoWER's mean and eRWR (sample code: 10); PoWER's variance uses 100.
+        erwr_sigma: eRWR's own per-step exploration std (default ``sigma``): with a fixed
+            exploration the reward-weighted regression stalls when it explores too little.
     """
 
     sigma: float
@@ -48,6 +50,7 @@ class Settings:
     power_variance: float
     power_bounds: tuple[float, float] = (0.1, 10.0)
     n_best: int = 10
+    erwr_sigma: float | None = None
 
 
 def configure(method: str, theta0: np.ndarray, s: Settings) -> tuple[Policy, Update]:
@@ -60,9 +63,9 @@ def configure(method: str, theta0: np.ndarray, s: Settings) -> tuple[Policy, Upd
         return GaussianParameterPolicy(theta0, s.power_variance), PoWER(s.n_best, 100, True, bounds)
     if method == "fd":
         return GaussianParameterPolicy(theta0, s.fd_delta**2), FiniteDifference(s.batch_size, s.vanilla_rate)
-    policy = GaussianLinearPolicy(theta0, s.sigma)
     if method == "erwr":
-        return policy, ERWR(s.n_best)
+        return GaussianLinearPolicy(theta0, s.sigma if s.erwr_sigma is None else s.erwr_sigma), ERWR(s.n_best)
+    policy = GaussianLinearPolicy(theta0, s.sigma)
     if method == "enac":
         return policy, ENAC(s.batch_size, s.natural_rate)
     return policy, make_method(method, batch_size=s.batch_size, learning_rate=s.vanilla_rate)
@@ -284,7 +287,7 @@ class LQRTask(Task):
     gamma: float = 1.0
     temperature: float = 5.0  # [return units] of the EM transformation
     settings: Settings = Settings(sigma=0.5, batch_size=20, vanilla_rate=0.2, natural_rate=1.0, fd_delta=0.1,
-                                  power_variance=16.0, power_bounds=(0.01, 10.0))  # fmt: skip
+                                  power_variance=16.0, power_bounds=(0.01, 10.0), erwr_sigma=2.0)  # fmt: skip
     theta0: np.ndarray | None = None
     name: str = "lqr"
 

@@ -53,7 +53,7 @@ def test_parameter_policy_score_and_fisher():
     np.testing.assert_allclose(policy.score(params), [[1.0, 0.5], [-2.0, 0.0]])
     np.testing.assert_allclose(policy.fisher(), np.diag([2.0, 0.25]))
     draws = policy.sample_params(20000, 0)
-    np.testing.assert_allclose(draws.var(axis=0), [0.5, 4.0], rtol=0.05)  # the variance estimate has a 1% standard error
+    np.testing.assert_allclose(draws.var(axis=0), [0.5, 4.0], rtol=0.05)  # 1% standard error
 
 
 def test_policies_are_immutable_and_validate():

@@ -134,7 +134,13 @@ class LearnedRate:
         self.q_rest = robot.q_home.copy() if cfg.q_rest is None else as_vector(cfg.q_rest, self.n, "q_rest")
         # z = q / width with unit widths: features (q - c) / width, as scaled as xd and 1
         self.fields = ReceptiveFields(
-            np.ones(self.n), self.m, self.n, cfg.w_gen, cfg.w_active, cfg.forgetting, cfg.ridge
+            np.ones(self.n),
+            self.m,
+            self.n,
+            w_gen=cfg.w_gen,
+            w_active=cfg.w_active,
+            forgetting=cfg.forgetting,
+            ridge=cfg.ridge,
         )
         self.tau = cfg.tau_sigma2 / cfg.sigma**2
         self.rng = np.random.default_rng(seed)

@@ -31,7 +31,7 @@ class ModelFreePosture(_Posture):
     """``u1 = -kp (q - q_rest) - kd v`` [N m]; needs no model (the learners' prior)."""
 
     def __call__(self, snap) -> np.ndarray:
-        return self.acceleration(snap.q, snap.v)
+        return -self.kp * (snap.q - self.q_rest) - self.kd * snap.v  # acceleration(), inlined: 1 kHz path
 
 
 class ModelBasedPosture(_Posture):

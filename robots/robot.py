@@ -37,7 +37,7 @@ class Snapshot(NamedTuple):
     Attributes:
         q: joint positions [rad or m], shape (n,).
         v: joint velocities [rad/s or m/s], shape (n,).
-        pos: task-point position in the world [m], shape (3,).
+        pos: task-point position in the world [m], shape (3,) (a view into the homogeneous matrix).
         R: task-frame orientation, world_R_task, shape (3, 3).
         J6: task-point Jacobian, LOCAL_WORLD_ALIGNED, ``[linear; angular]``, shape (6, n).
         Jdot_v6: classical task-point acceleration at zero ``qdd``, ``[linear; angular]``
@@ -135,6 +135,7 @@ class Robot:
         contiguous = rows == tuple(range(rows[0], rows[0] + len(rows)))
         self._rows = slice(rows[0], rows[-1] + 1) if contiguous else list(rows)
         self._position_task = max(rows) < 3
+        self._full_position = rows == (0, 1, 2)
         self.mjcf = build_mjcf(model, name, task_frame)
         self.mj_model = mujoco.MjModel.from_xml_string(self.mjcf)
         self.site_id = mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_SITE, task_frame)
@@ -213,15 +214,19 @@ class Robot:
             raise NonFiniteError(f"{self.name}: non-finite dynamics at q = {q}, v = {v}")
         Minv = pin.computeMinverse(model, data, q)
         J6 = pin.getFrameJacobian(model, data, fid, _LWA)
-        oMf = pin.updateFramePlacement(model, data, fid)
-        pos, R = oMf.translation.copy(), oMf.rotation.copy()
+        # the homogeneous matrix is a fresh 4 x 4 array: pos and R are views of it
+        H = pin.updateFramePlacement(model, data, fid).homogeneous
         # classical acceleration at qdd = 0 needs a kinematic pass with a = 0 (about 1 us)
         pin.forwardKinematics(model, data, q, v, self._zero)
         Jdot_v6 = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector.copy()
-        for a in (q, v, M, Minv, h, g, J6, pos, R, Jdot_v6):
+        for a in (q, v, M, Minv, h, g, J6, H, Jdot_v6):
             a.setflags(write=False)
+        pos, R = H[:3, 3], H[:3, :3]
         rows = self._rows
-        x = pos[rows] if self._position_task else readonly(self._task_coords(pos, R))
+        if self._full_position:
+            x = pos
+        else:
+            x = pos[rows] if self._position_task else readonly(self._task_coords(pos, R))
         return tuple.__new__(Snapshot, (q, v, pos, R, J6, Jdot_v6, x, J6[rows], Jdot_v6[rows], M, Minv, h, g))
 
     def _task_coords(self, pos: np.ndarray, R: np.ndarray) -> np.ndarray:

@@ -74,7 +74,15 @@ class Experiment:
         bar = _bar(self.babble_s + self.track_s, label) if progress else None
         t0 = time.perf_counter()
         hist = train(
-            learner, sim, self.reference, self.babble_s, self.track_s, babbling, seed=seed + 1000, progress=bar
+            learner,
+            sim,
+            self.reference,
+            self.babble_s,
+            self.track_s,
+            babbling,
+            seed=seed + 1000,
+            progress=bar,
+            ramp_s=2 * self.reference.period,
         )
         if bar is not None:
             bar.close()
@@ -85,6 +93,8 @@ class Experiment:
     def run(self, second=True, ablation=True, progress=False) -> dict:
         """Train and evaluate everything; returns the JSON-ready report (keys of ``opspace learn``)."""
         a = self.train_one("A", self.seed, progress=progress)
+        if a.history.diverged_at is not None:  # its final state is meaningless: start at rest at home
+            a.q, a.v = self.robot.q_home.copy(), np.zeros(self.robot.nv)
         ev = cc.evaluate(a.learner, self.reference, a.q, a.v, self.cycles)
         r = {
             "robot": self.robot.name,

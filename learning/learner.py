@@ -362,6 +362,34 @@ class History:
         return {k: np.asarray(getattr(self, k)) for k in ("t", "phase", "err", "fields", "tau", "ess")}
 
 
+class SoftStart:
+    r"""``reference`` on a clock that starts at rest: ``x_d(s(t))`` with
+    ``s'(t) = (1 - cos(pi t / T)) / 2`` for ``t < T`` (``T = ramp_s``), then ``s = t - T / 2``.
+
+    Desired velocity and acceleration start at zero (``xd = x_d' s'``,
+    ``xdd = x_d'' s'^2 + x_d' s''``), so the learned law takes over from babbling without the
+    step in ``xdd_ref`` (``K_d |xd_d(0)|`` ~ 18 m/s^2 on the planar figure-eight) that would throw
+    the arm out of the babbled states. With ``T`` = two periods, the phase after the ramp is
+    that of ``reference`` at the same time modulo a period.
+    """
+
+    def __init__(self, reference, ramp_s: float) -> None:
+        if not (math.isfinite(ramp_s) and ramp_s >= 0):
+            raise InvalidValueError(f"ramp_s: expected a finite value >= 0 s, got {ramp_s}")
+        self.reference, self.ramp_s = reference, float(ramp_s)
+        self.period = getattr(reference, "period", math.inf)
+
+    def at(self, t: float):
+        T = self.ramp_s
+        if t >= T:
+            return self.reference.at(t - T / 2)
+        a = math.pi * t / T
+        s = t / 2 - T / (2 * math.pi) * math.sin(a)
+        sd, sdd = (1 - math.cos(a)) / 2, math.pi / (2 * T) * math.sin(a)
+        tg = self.reference.at(s)
+        return type(tg)(tg.x, tg.xd * sd, tg.xdd * sd * sd + tg.xd * sdd)
+
+
 DIVERGED_ERR_M = 0.2
 """Task error [m] beyond which an online run counts as diverged (the figure-eight spans 0.8 m)."""
 
@@ -376,10 +404,14 @@ def train(
     seed=None,
     progress=None,
     every: int = 100,
+    ramp_s: float = 8.0,
 ) -> History:
     """Babble for ``babble_s`` then learn online while tracking ``reference`` for ``track_s`` [s].
 
-    The reference clock starts at hand-over (``t_ref = sim.time - babble_s``). The run stops
+    The reference clock starts at hand-over (``t_ref = sim.time - babble_s``) through
+    :class:`SoftStart` with ``ramp_s`` (0: none), so at the end of the run the reference is at
+    ``reference.at(track_s - ramp_s / 2)``; with ``ramp_s`` two periods and ``track_s`` whole
+    periods that is phase 0, where :func:`learning.consistency.closed_loops` starts. The run stops
     early when tracking diverges (task error > :data:`DIVERGED_ERR_M`, or a simulation error);
     ``History.diverged_at`` then says when. ``progress(dt_sim, learner, err)`` is called every
     ``every`` steps (e.g. a tqdm bar).
@@ -389,6 +421,7 @@ def train(
     plan = (babbling or Babbling()).plan(learner.posture.q_rest, babble_s, rng)
     bab = babbling or Babbling()
     learner.reference = reference
+    schedule = SoftStart(reference, ramp_s) if ramp_s > 0 else reference
     hist = History()
     n_b, n_t = int(round(babble_s / dt)), int(round(track_s / dt))
     err = 0.0
@@ -404,7 +437,7 @@ def train(
             learner.record(snap, u)
         else:
             t_ref = t - n_b * dt
-            target = reference.at(t_ref)
+            target = schedule.at(t_ref)
             err = float(np.linalg.norm(target.x - snap.x))
             if err > DIVERGED_ERR_M or not math.isfinite(err):
                 hist.diverged_at = t_ref

@@ -6,7 +6,7 @@ import pytest
 
 import robots
 from learning import consistency as cc
-from learning.learner import LearnedOSC, train
+from learning.learner import LearnedOSC, SoftStart, train
 from osc.references import default_reference
 from robots.errors import ModelFileError
 
@@ -127,3 +127,17 @@ def test_save_load_round_trip_and_bad_files(planar3, khatib, tmp_path):
     np.savez(other, **arrays)
     with pytest.raises(ModelFileError, match="planar3"):
         LearnedOSC.load(other, planar3)
+
+
+def test_soft_start_reference_starts_at_rest_and_joins_the_reference(planar3):
+    ref = default_reference(planar3)
+    soft = SoftStart(ref, 2 * ref.period)
+    assert np.all(soft.at(0.0).xd == 0) and np.all(soft.at(0.0).xdd == 0)
+    h = 1e-6
+    for t in (0.7, 3.1, 6.5):  # velocity and acceleration are the derivatives of the path
+        a, b = soft.at(t), soft.at(t + h)
+        np.testing.assert_allclose((b.x - a.x) / h, a.xd, atol=1e-5)
+        np.testing.assert_allclose((b.xd - a.xd) / h, a.xdd, atol=1e-4)
+    for t in (8.0, 9.3, 20.0):  # after two periods: the reference, one period behind
+        np.testing.assert_allclose(soft.at(t).x, ref.at(t).x, atol=1e-12)
+        np.testing.assert_allclose(soft.at(t).xd, ref.at(t).xd, atol=1e-12)

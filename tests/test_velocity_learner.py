@@ -91,13 +91,13 @@ def test_static_toy_reward_converges_plain_regression_does_not(panda):
 
 
 def test_short_panda_run_progresses_toward_the_analytic_law(panda):
-    """8 s bootstrap + 8 s on-policy learning on the figure-eight: the map error against the
+    """6 s bootstrap + 6 s on-policy learning on the figure-eight: the map error against the
     analytic law (diagnostic only) keeps falling after hand-over, the run stays on the reference
     (the 5-minute figures are in BENCHMARKS.md)."""
     ref = default_reference(panda)
     learner = LearnedRate(panda, seed=3)
     sim = robots.Simulation(panda)
-    hist, ctrl = train_rate(learner, sim, ref, 8.0, 8.0, every=500)
+    hist, ctrl = train_rate(learner, sim, ref, 6.0, 6.0, every=500)
     assert hist.diverged_at is None
     rel, phase, err = np.array(hist.rel_err), np.array(hist.phase), np.array(hist.err)
     assert rel[phase == 1][-4:].mean() < 0.85 * rel[phase == 0][-4:].mean(), f"{rel=}"

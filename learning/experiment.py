@@ -57,6 +57,7 @@ class Experiment:
         self.babble_s = period * max(1, round(babble_s / period))
         self.track_s = period * max(1, round((experience_s - self.babble_s) / period))
         self.metric, self.seed, self.cycles = metric, int(seed), cycles
+        self.warmup = 1 if cycles > 1 else 0
         self.config = dataclasses.replace(LearnerConfig(metric=metric), **(overrides or {}))
         self.runs: dict[str, Run] = {}
         self.report: dict = {}
@@ -66,36 +67,63 @@ class Experiment:
         """Learner A (after :meth:`run`)."""
         return self.runs["A"].learner
 
+    def _job(self, label, seed, babbling=None, **overrides) -> dict:
+        return {
+            "label": label,
+            "robot_name": self.robot.name,
+            "config": dataclasses.replace(self.config, **overrides),
+            "seed": seed,
+            "babbling": babbling,
+            "babble_s": self.babble_s,
+            "track_s": self.track_s,
+            "ramp_s": 2 * self.reference.period,
+        }
+
     def train_one(self, label, seed, babbling=None, progress=False, **overrides) -> Run:
         """Train one learner for the experiment's schedule; stored under ``self.runs[label]``."""
-        cfg = dataclasses.replace(self.config, **overrides)
-        learner = LearnedOSC(self.robot, cfg, seed=seed, reference=self.reference)
-        sim = robots.Simulation(self.robot)
-        bar = _bar(self.babble_s + self.track_s, label) if progress else None
-        t0 = time.perf_counter()
-        hist = train(
-            learner,
-            sim,
-            self.reference,
-            self.babble_s,
-            self.track_s,
-            babbling,
-            seed=seed + 1000,
-            progress=bar,
-            ramp_s=2 * self.reference.period,
-        )
-        if bar is not None:
-            bar.close()
-        run = Run(learner, hist, sim.q, sim.v, time.perf_counter() - t0)
+        run = _train(self._job(label, seed, babbling, **overrides), progress, robot=self.robot)
         self.runs[label] = run
         return run
 
-    def run(self, second=True, ablation=True, progress=False) -> dict:
-        """Train and evaluate everything; returns the JSON-ready report (keys of ``opspace learn``)."""
-        a = self.train_one("A", self.seed, progress=progress)
+    def train_all(self, jobs: list[dict], n_jobs: int = 1, progress=False) -> None:
+        """Train several learners, in ``n_jobs`` processes when > 1 (each learner is saved to a
+        temporary file by its worker and loaded here, so results equal the in-process ones)."""
+        if n_jobs <= 1 or len(jobs) <= 1:
+            for job in jobs:
+                self.runs[job["label"]] = _train(job, progress, robot=self.robot)
+            return
+        import multiprocessing
+        import tempfile
+        from concurrent.futures import ProcessPoolExecutor
+        from pathlib import Path
+
+        with tempfile.TemporaryDirectory() as tmp:
+            ctx = multiprocessing.get_context("spawn")
+            with ProcessPoolExecutor(min(n_jobs, len(jobs)), mp_context=ctx) as pool:
+                futures = []
+                for i, job in enumerate(jobs):
+                    job = dict(job, path=str(Path(tmp) / f"learner{i}.npz"))
+                    futures.append(pool.submit(_train_worker, job, progress, i % n_jobs))
+                for fut in futures:
+                    label, path, hist, q, v, wall = fut.result()
+                    learner = LearnedOSC.load(path, self.robot, reference=self.reference)
+                    self.runs[label] = Run(learner, hist, q, v, wall)
+
+    def run(self, second=True, ablation=True, progress=False, n_jobs=1) -> dict:
+        """Train and evaluate everything; returns the JSON-ready report (keys of ``opspace learn``).
+        ``n_jobs`` > 1 trains the learners in that many processes."""
+        jobs = [self._job("A", self.seed)]
+        if second:
+            jobs.append(self._job("B", self.seed + 1, BABBLING_B))
+        if ablation:
+            jobs.append(self._job("plain A", self.seed, reward=False))
+            if second:
+                jobs.append(self._job("plain B", self.seed + 1, BABBLING_B, reward=False))
+        self.train_all(jobs, n_jobs, progress)
+        a = self.runs["A"]
         if a.history.diverged_at is not None:  # its final state is meaningless: start at rest at home
             a.q, a.v = self.robot.q_home.copy(), np.zeros(self.robot.nv)
-        ev = cc.evaluate(a.learner, self.reference, a.q, a.v, self.cycles)
+        ev = cc.evaluate(a.learner, self.reference, a.q, a.v, self.cycles, self.warmup)
         r = {
             "robot": self.robot.name,
             "metric": self.metric,
@@ -112,7 +140,7 @@ class Experiment:
         shared = cc.states_of(analytic_log, self.robot, self.reference, a.learner.gains, stride=10)
         self.shared = shared
         if second:
-            b = self.train_one("B", self.seed + 1, BABBLING_B, progress=progress)
+            b = self.runs["B"]
             d = cc.stats(cc.disagreement(a.learner, b.learner, shared))
             r.update(
                 two_learner_disagreement=d["p95"],
@@ -121,20 +149,20 @@ class Experiment:
                 learner_b_median_rel_torque_err=cc.stats(cc.torque_errors(b.learner, shared))["median"],
             )
         if ablation:
-            r["ablation_no_reward"] = self._ablation(a, second, progress)
+            r["ablation_no_reward"] = self._ablation(a, second)
         self.report = r
         return r
 
-    def _ablation(self, a: Run, second: bool, progress: bool) -> dict:
-        pa = self.train_one("plain A", self.seed, progress=progress, reward=False)
-        ev = cc.evaluate(pa.learner, self.reference, a.q, a.v, self.cycles)
+    def _ablation(self, a: Run, second: bool) -> dict:
+        pa = self.runs["plain A"]
+        ev = cc.evaluate(pa.learner, self.reference, a.q, a.v, self.cycles, self.warmup)
         out = {k: v for k, v in ev.items() if not k.startswith("_")}
         self.eval_plain = ev
         out["torque_err_on_shared_states_median"] = cc.stats(cc.torque_errors(pa.learner, self.shared))["median"]
         out["diverged_during_training_s"] = pa.history.diverged_at
         out["n_receptive_fields"] = pa.learner.fields.n_fields_
         if second:
-            pb = self.train_one("plain B", self.seed + 1, BABBLING_B, progress=progress, reward=False)
+            pb = self.runs["plain B"]
             d = cc.stats(cc.disagreement(pa.learner, pb.learner, self.shared))
             out.update(two_learner_disagreement=d["p95"], two_learner_disagreement_median=d["median"])
             out["two_learner_disagreement_max"] = d["max"]
@@ -185,13 +213,50 @@ class Experiment:
         plt.close(fig)
 
 
-def _bar(total_s, label):
+def _train(job: dict, progress=False, position: int = 0, robot=None) -> Run:
+    robot = robots.load(job["robot_name"]) if robot is None else robot
+    reference = default_reference(robot)
+    learner = LearnedOSC(robot, job["config"], seed=job["seed"], reference=reference)
+    sim = robots.Simulation(robot)
+    bar = _bar(job["babble_s"] + job["track_s"], job["label"], position) if progress else None
+    t0 = time.perf_counter()
+    hist = train(
+        learner,
+        sim,
+        reference,
+        job["babble_s"],
+        job["track_s"],
+        job["babbling"],
+        seed=job["seed"] + 1000,
+        progress=bar,
+        ramp_s=job["ramp_s"],
+    )
+    if bar is not None:
+        bar.close()
+    return Run(learner, hist, sim.q, sim.v, time.perf_counter() - t0)
+
+
+def _train_worker(job: dict, progress: bool, position: int):
+    """Process-pool entry point: train, save the learner to ``job["path"]``, return the rest."""
+    run = _train(job, progress, position)
+    run.learner.save(job["path"])
+    return job["label"], job["path"], run.history, run.q, run.v, run.wall_s
+
+
+def _bar(total_s, label, position=0):
     """A tqdm bar on stderr in simulated seconds; as a ``train`` progress callback."""
     import sys
 
     from tqdm import tqdm
 
-    bar = tqdm(total=round(total_s), unit="sim s", desc=f"learner {label}", file=sys.stderr, leave=False)
+    bar = tqdm(
+        total=round(total_s),
+        desc=f"learner {label:7s}",
+        file=sys.stderr,
+        leave=False,
+        position=position,
+        bar_format="{l_bar}{bar}| {n:.0f}/{total} sim s [{elapsed}<{remaining}{postfix}]",
+    )
 
     def update(dt, learner, err):
         bar.update(dt)

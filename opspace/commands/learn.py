@@ -50,6 +50,7 @@ def add_arguments(p) -> None:
     p.add_argument(
         "--save", metavar="FILE.npz", help="save learner A (reload: opspace track --law learned --model FILE)"
     )
+    p.add_argument("--jobs", type=int, default=2, help="train the learners in this many processes (default 2)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -63,7 +64,9 @@ def run(args) -> int:
     exp = Experiment(
         args.robot, args.metric, args.minutes * 60.0, args.babble_s, args.seed, args.cycles, overrides=overrides
     )
-    report = exp.run(second=not args.no_second, ablation=not args.no_ablation, progress=not args.quiet)
+    report = exp.run(
+        second=not args.no_second, ablation=not args.no_ablation, progress=not args.quiet, n_jobs=args.jobs
+    )
     report["wall_s"] = time.perf_counter() - t_wall
     if args.save:
         exp.learner.save(args.save)

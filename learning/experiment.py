@@ -179,8 +179,9 @@ class Experiment:
         fig, ax = plt.subplots(2, 2, figsize=(11, 8))
         for label, run in self.runs.items():
             h = run.history.arrays()
-            if len(h["t"]):
-                ax[0, 0].semilogy(h["t"], np.maximum(h["err"], 1e-6) * 1e3, lw=0.7, label=label)
+            on = h["phase"] == 1 if len(h["t"]) else []
+            if np.any(on):
+                ax[0, 0].semilogy(h["t"][on], np.maximum(h["err"][on], 1e-6) * 1e3, lw=0.7, label=label)
         ax[0, 0].axvline(self.babble_s, color="k", ls=":", lw=0.8)
         ax[0, 0].set(xlabel="simulated time [s]", ylabel="task error [mm]", title="learning curves (tracking phase)")
         ax[0, 0].legend(fontsize=8)

@@ -10,7 +10,7 @@ from learning.learner import LearnedOSC, SoftStart, train
 from osc.references import default_reference
 from robots.errors import ModelFileError
 
-BABBLE_S, TRACK_S = 16.0, 28.0
+BABBLE_S, TRACK_S = 12.0, 20.0
 """Test-sized budget (spec 5.2 uses 60 s + 300 s; ``opspace learn`` runs that)."""
 
 
@@ -47,7 +47,7 @@ def khatib_eval(khatib):
 def test_learned_khatib_converges_toward_the_analytic_law(khatib, khatib_eval):
     assert khatib[1].diverged_at is None
     ev = khatib_eval
-    # after 44 s of experience (the full budget of spec 5.2 is 360 s): loose but meaningful
+    # after 32 s of experience (the full budget of spec 5.2 is 360 s): loose but meaningful
     assert ev["median_rel_torque_err"] < 0.04, ev
     assert ev["rmse_learned_m"] < 5e-3, ev
     assert ev["joint_dev_rad"] < 0.05, ev

@@ -24,8 +24,10 @@ prototype's learning (spec 11, "Wrong model"). ``tau`` is fixed by the explorati
 reference plus smooth random offsets (the integral term holds the arm against gravity without a
 model). For ``N = M^-1`` this lies on the Khatib resolution with preference ``u1`` (``u - u1``
 is in the range of ``J^T``), so alone it proves nothing about consistency; ``tau_n = k_n
-(q_n(t) - q)``, a joint-space motion toward random sinusoids ``q_n``, puts the data on a
-*wrong* null-space resolution (the consistency test of issue 6, item 2).
+(q_n(t) - q)``, a joint-space pull toward ``q_n = q_rest + d + sum of random sinusoids`` with a
+random constant offset ``d`` (``|d_i| = null_amplitude``; zero-mean sinusoids alone would only
+stiffen the posture on average), puts the data on a *wrong* null-space resolution (the
+consistency test of issue 6, item 2).
 """
 
 from __future__ import annotations
@@ -124,13 +126,14 @@ class CartesianBabbling:
         an = rng.uniform(0, self.null_amplitude, (self.n_sines, n)) / math.sqrt(self.n_sines)
         wn = 2 * math.pi * rng.uniform(self.f_min, self.f_max, (self.n_sines, n))
         phn = rng.uniform(0, 2 * math.pi, (self.n_sines, n))
+        d = self.null_amplitude * rng.choice([-1.0, 1.0], n)
 
         def target(t):
             tg = reference.at(t)
             s = np.sin(w * t + ph)
             x_b = tg.x + (a * s).sum(0)
             xd_b = tg.xd + (a * w * np.cos(w * t + ph)).sum(0)
-            return x_b, xd_b, q_rest + (an * np.sin(wn * t + phn)).sum(0)
+            return x_b, xd_b, q_rest + d + (an * np.sin(wn * t + phn)).sum(0)
 
         return target
 

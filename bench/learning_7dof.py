@@ -127,6 +127,10 @@ def curves(seed: int = 0) -> dict:
     return out
 
 
+def _public(report: dict) -> dict:
+    return {k: v for k, v in report.items() if not k.startswith("_")}
+
+
 def plot(data: dict, path) -> None:
     """Samples-to-target curves, one line per experiment, targets dotted."""
     import matplotlib

@@ -144,3 +144,29 @@ def test_recovery_time_of_a_synthetic_error_trace():
     rec = _recovery(err, 0.0, 10.0, period, dt)
     assert rec == pytest.approx(2.0 + period * 0.99, abs=0.5)
     assert _recovery(err, 0.0, None, period, dt) is None
+
+
+def _args(*argv):
+    import argparse
+
+    from opspace.commands import _learn7, learn
+
+    p = argparse.ArgumentParser()
+    learn.add_arguments(p)
+    if not any(a.dest == "law" for a in p._actions):  # until learn.py adds the 7-DoF flags itself
+        _learn7.add_arguments(p)
+    return p.parse_args(list(argv))
+
+
+def test_cli_7dof_flags_select_and_validate():
+    from opspace.commands import _learn7
+
+    assert _learn7.wanted(_args("--robot", "panda"))
+    assert _learn7.wanted(_args("--robot", "planar3", "--payload", "1"))
+    assert not _learn7.wanted(_args("--robot", "planar3"))
+    with pytest.raises(InvalidValueError, match="expected --robot panda"):
+        _learn7.report(_args("--robot", "planar3", "--law", "resolved_velocity"), {})
+    with pytest.raises(InvalidValueError, match="finite value >= 0"):
+        _learn7.report(_args("--robot", "panda", "--payload", "-1"), {})
+    with pytest.raises(InvalidValueError, match="kinematic law"):
+        _learn7.report(_args("--robot", "panda", "--law", "resolved_velocity", "--friction", "0.5"), {})

@@ -32,8 +32,12 @@ from . import consistency as cc
 from .panda import CartesianBabbling, ProjectedOSC, train_osc
 from .velocity import LearnedRate, RateLearnerConfig, evaluate_rate, train_rate
 
-PANDA_OSC = {"field_space": "q", "width_q": 0.1, "sigma": 0.5}
-"""LearnedOSC settings of the Panda runs (fields over q alone, width 0.1 rad, spec 11)."""
+PANDA_OSC = {"field_space": "q", "width_q": 0.05, "forgetting": 0.9999, "sigma": 0.5}
+"""LearnedOSC settings of the Panda runs: fields over q alone (qd a linear input), width
+0.05 rad, forgetting 0.9999, exploration 0.5 shaped by chol(M) while tracking. Measured in
+10-minute Khatib runs (BENCHMARKS.md): width 0.1 rad / lambda 0.999 plateaued at 2.2x the
+analytic RMS and 4.8 % torque error against ||u* - h||; 0.05 / 0.999 at 1.45x and 2.0 %;
+0.05 / 0.9999 reached 1.0x and 0.38 %."""
 SIGMA_BABBLE = 1.0
 """Exploration scale while babbling (spec 11)."""
 

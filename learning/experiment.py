@@ -132,6 +132,7 @@ class Experiment:
             "eval_cycles": self.cycles,
             "n_receptive_fields": a.learner.fields.n_fields_,
             "tau": a.learner.tau,
+            "ess_fraction": a.learner.ess_fraction,
             "diverged_during_training_s": a.history.diverged_at,
             **{k: v for k, v in ev.items() if not k.startswith("_")},
         }

@@ -220,6 +220,7 @@ def osc_experiment(
     payload: float = 0.0,
     friction: float = 0.0,
     null_amplitude: float = 0.0,
+    null_gain: float = 20.0,
     reward: bool = True,
     payload_change: float | None = None,
     probe_s: float = 60.0,
@@ -234,7 +235,8 @@ def osc_experiment(
         babble_s: Cartesian-impedance babbling at the start [s].
         payload, friction: the plant's unknown payload [kg] at the tool point and viscous friction
             [N m s/rad]; the learner and the nominal analytic law keep the nominal model.
-        null_amplitude: joint-space motion of the babbler [rad] (a wrong null-space bootstrap).
+        null_amplitude, null_gain: joint-space motion of the babbler [rad] and its gain [N m/rad]
+            (a wrong null-space bootstrap, :class:`~learning.panda.CartesianBabbling`).
         reward: False is the ablation (plain regression).
         payload_change: add this payload [kg] half way through the online phase (the plant then
             has ``payload + payload_change``); reports ``recovery_s``.
@@ -256,7 +258,7 @@ def osc_experiment(
     babble_s = _periods(babble_s, ref.period)
     total = _periods(minutes * 60.0, ref.period)
     sim = _plant(robot, payload, friction)
-    bab = CartesianBabbling(null_amplitude=null_amplitude)
+    bab = CartesianBabbling(null_amplitude=null_amplitude, null_gain=null_gain)
     shared = _shared_states(learner, ref, payload, friction)
     curve = {"t_s": [], "samples": [], "median_rel_torque_err": [], "rmse_track_m": []}
     out = {"robot": "panda", "metric": metric, "reward": reward, "payload_kg": payload, "friction": friction}
@@ -334,17 +336,20 @@ def _recovery(err, start_s, change_s, period, dt_row=0.01, factor=2.0) -> float 
     return None
 
 
-def consistency_experiment(minutes: float = 5.0, null_amplitude: float = 0.3, seed: int = 0, cycles: float = 3) -> dict:
-    """Item 2 of issue 6: bootstrap from a babbler with a joint-space null-space motion
-    (a wrong resolution), then learn on-line with and without reward weighting; two rewarded
-    learners from different bootstraps (seed, null motion) are compared on shared states.
-    Returns ``{"reward": report, "no_reward": report, "two_learner_disagreement*": ...}``."""
+def consistency_experiment(
+    minutes: float = 5.0, null_amplitude: float = 0.2, seed: int = 0, cycles: float = 3, **overrides
+) -> dict:
+    """Item 2 of issue 6: bootstrap from a babbler with a joint-space null-space pull (a wrong
+    resolution: on average a stiffer posture, :class:`~learning.panda.CartesianBabbling`), then
+    learn on-line with and without reward weighting; a second rewarded learner from another
+    bootstrap (seed, amplitude x 1.5, pull gain x 2) is compared with the first on shared
+    states. Returns ``{"reward": report, "no_reward": report, "reward_b": report,
+    "two_learner_disagreement*": ...}`` (reports of :func:`osc_experiment`)."""
+    kw = dict(minutes=minutes, cycles=cycles, **overrides)
     runs = {
-        "reward": osc_experiment(minutes=minutes, null_amplitude=null_amplitude, seed=seed, cycles=cycles),
-        "no_reward": osc_experiment(
-            minutes=minutes, null_amplitude=null_amplitude, seed=seed, cycles=cycles, reward=False
-        ),
-        "reward_b": osc_experiment(minutes=minutes, null_amplitude=1.5 * null_amplitude, seed=seed + 1, cycles=cycles),
+        "reward": osc_experiment(null_amplitude=null_amplitude, seed=seed, **kw),
+        "no_reward": osc_experiment(null_amplitude=null_amplitude, seed=seed, reward=False, **kw),
+        "reward_b": osc_experiment(null_amplitude=1.5 * null_amplitude, null_gain=40.0, seed=seed + 1, **kw),
     }
     a, b = runs["reward"]["_learner"], runs["reward_b"]["_learner"]
     shared = _shared_states(a, default_reference(a.robot))[0]

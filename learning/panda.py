@@ -24,10 +24,13 @@ prototype's learning (spec 11, "Wrong model"). ``tau`` is fixed by the explorati
 reference plus smooth random offsets (the integral term holds the arm against gravity without a
 model). For ``N = M^-1`` this lies on the Khatib resolution with preference ``u1`` (``u - u1``
 is in the range of ``J^T``), so alone it proves nothing about consistency; ``tau_n = k_n
-(q_n(t) - q)``, a joint-space pull toward ``q_n = q_rest + d + sum of random sinusoids`` with a
-random constant offset ``d`` (``|d_i| = null_amplitude``; zero-mean sinusoids alone would only
-stiffen the posture on average), puts the data on a *wrong* null-space resolution (the
-consistency test of issue 6, item 2).
+(q_n(t) - q)``, a joint-space pull toward ``q_n = q_rest + d + sum of random sinusoids``
+(amplitudes up to ``null_amplitude``, an optional constant offset ``|d_i| = null_offset``), puts
+the data on a *wrong* null-space resolution: on average the preference ``u1 - k_n (q - q_rest)``
+instead of ``u1``, a stiffer posture (the consistency test of issue 6, item 2). With the default
+``k_n = 20`` N m/rad the analytic Khatib closed loop of that preference deviates 0.15 rad from
+the true one on the figure-eight. (A constant offset of 0.1-0.3 rad moved the babbled region
+away from the analytic loop's states, and every learner diverged 1.5-40 s after hand-over.)
 """
 
 from __future__ import annotations
@@ -103,7 +106,8 @@ class CartesianBabbling:
 
     Attributes:
         stiffness, damping, integral: ``K`` [N/m], ``D`` [N s/m], ``K_I`` [N/(m s)].
-        null_amplitude: amplitude [rad] of the joint-space motion ``q_n`` (0: none).
+        null_amplitude: amplitude [rad] of the joint-space motion ``q_n`` (0 and no offset: none).
+        null_offset: constant offset [rad] of ``q_n`` on every joint (random signs).
         null_gain: ``k_n`` [N m/rad] of ``tau_n = k_n (q_n - q)``.
     """
 
@@ -115,6 +119,7 @@ class CartesianBabbling:
     damping: float = 80.0
     integral: float = 3000.0
     null_amplitude: float = 0.0
+    null_offset: float = 0.0
     null_gain: float = 20.0
 
     def plan(self, reference, q_rest, rng):
@@ -126,7 +131,7 @@ class CartesianBabbling:
         an = rng.uniform(0, self.null_amplitude, (self.n_sines, n)) / math.sqrt(self.n_sines)
         wn = 2 * math.pi * rng.uniform(self.f_min, self.f_max, (self.n_sines, n))
         phn = rng.uniform(0, 2 * math.pi, (self.n_sines, n))
-        d = self.null_amplitude * rng.choice([-1.0, 1.0], n)
+        d = self.null_offset * rng.choice([-1.0, 1.0], n)
 
         def target(t):
             tg = reference.at(t)
@@ -178,7 +183,7 @@ def train_osc(
             e_int += (x_b - snap.x) * dt
             f = bab.stiffness * (x_b - snap.x) + bab.damping * (xd_b - snap.xd) + bab.integral * e_int
             u = learner.posture(snap) + snap.J.T @ f
-            if bab.null_amplitude > 0:
+            if bab.null_amplitude > 0 or bab.null_offset > 0:
                 u = u + bab.null_gain * (q_n - snap.q)
             u = learner._explore(snap, u, None, None, None, True) if learner.config.sigma > 0 else u
             learner.record(snap, u)

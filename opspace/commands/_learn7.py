@@ -88,6 +88,8 @@ def run(args, overrides: dict, print_json) -> int:
     r = report(args, overrides)
     r["wall_s"] = time.perf_counter() - t0
     if getattr(args, "plot", None):
+        from learning.experiments7 import plot
+
         plot(r, args.plot)
         r["plot"] = args.plot
     clean = {k: v for k, v in r.items() if not k.startswith("_")}
@@ -120,37 +122,3 @@ def table(r: dict) -> str:
             continue
         lines.append(f"{label:32s}{r[key] * scale:12.4g} {unit:4s}{target:>16s}")
     return "\n".join(lines)
-
-
-def plot(r: dict, path) -> None:
-    """Desired, learned and analytic task paths (Fig. 1b style) and the learning curve."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    ev = r["_eval"]
-    if "_learned" in ev:
-        learned, analytic = ev["_learned"], ev["_analytic"]
-        key = "median_rel_velocity_err"
-    else:
-        loops = ev["_loops"]
-        learned, analytic = loops["learned"], loops.get("analytic_true", loops["analytic_nominal"])
-        key = "median_rel_torque_err"
-    fig, ax = plt.subplots(1, 2, figsize=(11, 4.5))
-    xd = analytic.x_desired
-    ax[0].plot(xd[:, 1], xd[:, 2], "g:", lw=3, label="desired")
-    if learned is not None:
-        ax[0].plot(learned.log.x[:, 1], learned.log.x[:, 2], "r--", lw=1, label="learned")
-    ax[0].plot(analytic.log.x[:, 1], analytic.log.x[:, 2], "b-", lw=0.7, label="analytic")
-    ax[0].set(xlabel="y [m]", ylabel="z [m]", aspect="equal", title="task paths, exploration off")
-    ax[0].legend(fontsize=8)
-    c = r["curve"]
-    y = np.array([np.nan if v is None else v for v in c[key]], dtype=float)
-    ax[1].semilogy(np.array(c["samples"]) / 1e3, y * 100, "o-")
-    ax[1].set(xlabel="samples [thousands]", ylabel=f"{key} [%]", title="learning curve")
-    fig.suptitle(f"panda {r.get('law', r.get('metric'))}")
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)

@@ -32,10 +32,12 @@ def run(quick: bool = False) -> dict:
     ref = default_reference(robot)
     learner = LearnedOSC(robot, seed=0, reference=ref)
     sim = robots.Simulation(robot)
-    train(learner, sim, ref, 8.0 if quick else 20.0, 4.0 if quick else 8.0, seed=1)
+    # 8 s of tracking = the soft-start ramp (two periods): the run ends at reference phase 0,
+    # where the continuation below (no ramp, reference clock = sim.time) picks up
+    train(learner, sim, ref, 8.0 if quick else 20.0, 8.0, seed=1)
     loop_s = 4.0 if quick else 12.0
     t0 = time.perf_counter()
-    hist = train(learner, sim, ref, 0.0, loop_s, seed=2)  # continues tracking, still learning
+    hist = train(learner, sim, ref, 0.0, loop_s, seed=2, ramp_s=0.0)  # continues tracking, still learning
     wall = time.perf_counter() - t0
     if hist.diverged_at is not None:
         loop_s = hist.diverged_at  # not expected; keeps the figure honest if it happens

@@ -220,7 +220,7 @@ def osc_experiment(
     payload: float = 0.0,
     friction: float = 0.0,
     null_amplitude: float = 0.0,
-    null_gain: float = 20.0,
+    null_gain: float | tuple = 20.0,
     reward: bool = True,
     payload_change: float | None = None,
     probe_s: float = 60.0,

@@ -108,7 +108,7 @@ class CartesianBabbling:
         stiffness, damping, integral: ``K`` [N/m], ``D`` [N s/m], ``K_I`` [N/(m s)].
         null_amplitude: amplitude [rad] of the joint-space motion ``q_n`` (0 and no offset: none).
         null_offset: constant offset [rad] of ``q_n`` on every joint (random signs).
-        null_gain: ``k_n`` [N m/rad] of ``tau_n = k_n (q_n - q)``.
+        null_gain: ``k_n`` [N m/rad] of ``tau_n = k_n (q_n - q)``, scalar or per joint (n,).
     """
 
     amplitude: float = 0.04
@@ -120,7 +120,7 @@ class CartesianBabbling:
     integral: float = 3000.0
     null_amplitude: float = 0.0
     null_offset: float = 0.0
-    null_gain: float = 20.0
+    null_gain: float | tuple = 20.0
 
     def plan(self, reference, q_rest, rng):
         """``t -> (x_b, xd_b, q_n)``: task target [m], its velocity [m/s], joint target [rad]."""
@@ -184,7 +184,7 @@ def train_osc(
             f = bab.stiffness * (x_b - snap.x) + bab.damping * (xd_b - snap.xd) + bab.integral * e_int
             u = learner.posture(snap) + snap.J.T @ f
             if bab.null_amplitude > 0 or bab.null_offset > 0:
-                u = u + bab.null_gain * (q_n - snap.q)
+                u = u + np.asarray(bab.null_gain, dtype=float) * (q_n - snap.q)
             u = learner._explore(snap, u, None, None, None, True) if learner.config.sigma > 0 else u
             learner.record(snap, u)
         else:

@@ -83,7 +83,14 @@ def report(args, overrides: dict) -> dict:
 
 
 def run(args, overrides: dict, print_json) -> int:
-    """``opspace learn`` for a 7-DoF experiment: report as JSON or a short table."""
+    """``opspace learn`` for a 7-DoF experiment: report as JSON or a short table.
+
+    ``overrides``: the parsed ``--set`` items (:class:`~learning.learner.LearnerConfig`
+    fields; not accepted with ``--law resolved_velocity``)."""
+    if overrides and args.law == "resolved_velocity":
+        raise InvalidValueError(
+            f"--set: expected no LearnerConfig overrides with --law resolved_velocity, got {sorted(overrides)}"
+        )
     t0 = time.perf_counter()
     r = report(args, overrides)
     r["wall_s"] = time.perf_counter() - t0

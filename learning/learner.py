@@ -279,6 +279,7 @@ class LearnedOSC:
             config=np.array(repr(cfg)),
             gains=np.array(list(self.gains), dtype=float),
             tau=np.array(self.tau),
+            running=np.array([self._S0, self._S1, self._E0, self._E1, self._E2, self.samples], dtype=float),
         )
         save_npz_atomic(path, arrays)
 
@@ -306,6 +307,10 @@ class LearnedOSC:
             raise ModelFileError(f"{path}: receptive fields do not match the configuration")
         learner.fields = fields
         learner.tau = float(arrays["tau"])
+        if "running" in arrays and arrays["running"].shape == (6,):
+            s0, s1, e0, e1, e2, samples = arrays["running"].tolist()
+            learner._S0, learner._S1, learner._E0, learner._E1, learner._E2 = s0, s1, e0, e1, e2
+            learner.samples = int(samples)
         return learner
 
 

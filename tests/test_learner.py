@@ -111,7 +111,8 @@ def test_save_load_round_trip_and_bad_files(planar3, khatib, tmp_path):
         snap = planar3.kinematics(q, v)
         xdd = rng.standard_normal(2)
         np.testing.assert_array_equal(back.predict(snap, xdd), learner.predict(snap, xdd))
-    assert back.config == learner.config or back.config.metric == learner.config.metric
+    assert back.config.metric == learner.config.metric
+    assert back.summary() == learner.summary()
     np.testing.assert_array_equal(back(0.3, q, v), learner(0.3, q, v))
     corrupt = tmp_path / "corrupt.npz"
     corrupt.write_bytes(path.read_bytes()[:200])

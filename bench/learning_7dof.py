@@ -123,7 +123,7 @@ def curves(seed: int = 0) -> dict:
         curve["t_s"].append(sim.time)
         curve["samples"].append(learner.samples)
         curve["median_rel_torque_err"].append(cc.stats(cc.torque_errors(learner, st))["median"])
-    out["planar3_khatib"] = {"curve": curve, "target": 0.02, "metric": "median rel. torque err"}
+    out["planar3_khatib"] = {"curve": curve, "target": 0.02, "metric": "median rel. torque err (of ||u*||)"}
     return out
 
 
@@ -141,7 +141,9 @@ def plot(data: dict, path) -> None:
     fig, ax = plt.subplots(figsize=(8, 5))
     for name, d in data.items():
         c = d["curve"]
-        key = "median_rel_velocity_err" if "median_rel_velocity_err" in c else "median_rel_torque_err"
+        key = next(
+            k for k in ("median_rel_velocity_err", "median_rel_torque_err_dynamic", "median_rel_torque_err") if k in c
+        )
         y = np.array([np.nan if v is None else v for v in c[key]], dtype=float)
         line = ax.semilogy(np.array(c["samples"]) / 1e3, y * 100, "o-", ms=3, label=f"{name} ({d['metric']})")[0]
         ax.axhline(d["target"] * 100, color=line.get_color(), ls=":", lw=0.8)

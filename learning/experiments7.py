@@ -245,7 +245,9 @@ def osc_experiment(
 
     Report keys (JSON-ready): those of :func:`evaluate_osc`, ``rmse_after_babbling_m`` (the
     learned law right after babbling, exploration off, same plant), ``curve`` (``t_s``,
-    ``samples``, ``median_rel_torque_err`` on the analytic loop's states, ``rmse_track_m``: the
+    ``samples``, ``median_rel_torque_err`` and ``median_rel_torque_err_dynamic`` (against
+    ``||u* - h||``) on the true-model analytic loop's states (those of the initial plant: after a
+    payload change they measure the distance to the old law), ``rmse_track_m``: the
     on-line tracking RMS with exploration over the last probe interval), ``recovery_s``,
     ``n_receptive_fields``, ``diverged_during_training_s``, ``wall_s``; the learner under
     ``"_learner"``.
@@ -260,7 +262,13 @@ def osc_experiment(
     sim = _plant(robot, payload, friction)
     bab = CartesianBabbling(null_amplitude=null_amplitude, null_gain=null_gain)
     shared = _shared_states(learner, ref, payload, friction)
-    curve = {"t_s": [], "samples": [], "median_rel_torque_err": [], "rmse_track_m": []}
+    curve = {
+        "t_s": [],
+        "samples": [],
+        "median_rel_torque_err": [],
+        "median_rel_torque_err_dynamic": [],
+        "rmse_track_m": [],
+    }
     out = {"robot": "panda", "metric": metric, "reward": reward, "payload_kg": payload, "friction": friction}
     hist = train_osc(learner, sim, ref, babble_s, 0.0, bab, SIGMA_BABBLE, seed=seed + 1000)
     _probe(curve, learner, shared, sim, hist)
@@ -301,20 +309,22 @@ def osc_experiment(
 
 def _shared_states(learner, ref, payload=0.0, friction=0.0, cycles: float = 2):
     """Test states of the learning curve: the true-model analytic closed loop on the plant
-    (every 20th step of its second cycle), with the true-model torques ``u*`` there."""
+    (every 20th step of its second cycle), with the true-model torques ``u*`` and ``h`` there."""
     robot = learner.robot
     true_robot = robot.with_payload(payload) if payload > 0 else robot
     ctrl = TrueModelController(true_robot, ref, learner.metric, learner.posture, learner.gains, friction)
     res = track(robot, ctrl, ref, cycles, sim=_plant(robot, payload, friction), warmup_cycles=1)
     st = cc.states_of(res.log, robot, ref, learner.gains, stride=20)
-    return st, _true_torques(true_robot, st, learner, friction)[0]
+    return (st, *_true_torques(true_robot, st, learner, friction))
 
 
 def _probe(curve, learner, shared, sim, hist, t=None):
-    st, ua = shared
+    st, ua, h = shared
+    ul = cc.learned_torques(learner, st)
     curve["t_s"].append(sim.time if t is None else t)
     curve["samples"].append(learner.samples)
-    curve["median_rel_torque_err"].append(float(np.median(cc.relative(cc.learned_torques(learner, st), ua))))
+    curve["median_rel_torque_err"].append(float(np.median(cc.relative(ul, ua))))
+    curve["median_rel_torque_err_dynamic"].append(float(np.median(cc.relative(ul - h, ua - h))))
     e = np.asarray(hist.err)
     curve["rmse_track_m"].append(float(np.sqrt(np.mean(e**2))) if len(e) and hist.phase and hist.phase[-1] else None)
 
@@ -376,7 +386,7 @@ def plot(r: dict, path) -> None:
     else:
         loops = ev["_loops"]
         learned, analytic = loops["learned"], loops.get("analytic_true", loops["analytic_nominal"])
-        key = "median_rel_torque_err"
+        key = "median_rel_torque_err_dynamic"
     fig, ax = plt.subplots(1, 2, figsize=(11, 4.5))
     xd = analytic.x_desired
     ax[0].plot(xd[:, 1], xd[:, 2], "g:", lw=3, label="desired")

@@ -346,27 +346,45 @@ def _recovery(err, start_s, change_s, period, dt_row=0.01, factor=2.0) -> float 
     return None
 
 
+HEAVY_JOINTS_PULL = (20.0, 20.0, 20.0, 20.0, 0.0, 0.0, 0.0)
+"""Null-space pull of the wrong bootstrap [N m/rad]: shoulder and elbow only. A pull on the light
+wrist joints (or a constant offset) took the babbled region away from the analytic loop's states
+and every learner diverged 1.5-40 s after hand-over."""
+CONSISTENCY_OSC = {"width_q": 0.1, "forgetting": 0.999}
+"""Settings of the consistency test: with 0.05 rad / 0.9999 the rewarded learner diverged 4 s
+after hand-over from the wrong bootstrap (the repair moves the posture by up to 0.15 rad into
+fields allocated by extrapolation); 0.1 rad / 0.999 covers it."""
+
+
 def consistency_experiment(
     minutes: float = 5.0, null_amplitude: float = 0.2, seed: int = 0, cycles: float = 3, **overrides
 ) -> dict:
-    """Item 2 of issue 6: bootstrap from a babbler with a joint-space null-space pull (a wrong
-    resolution: on average a stiffer posture, :class:`~learning.panda.CartesianBabbling`), then
-    learn on-line with and without reward weighting; a second rewarded learner from another
-    bootstrap (seed, amplitude x 1.5, pull gain x 2) is compared with the first on shared
-    states. Returns ``{"reward": report, "no_reward": report, "reward_b": report,
-    "two_learner_disagreement*": ...}`` (reports of :func:`osc_experiment`)."""
-    kw = dict(minutes=minutes, cycles=cycles, **overrides)
+    """Item 2 of issue 6: bootstrap from a babbler with a joint-space null-space pull
+    (:data:`HEAVY_JOINTS_PULL`: a wrong resolution, on average a stiffer posture whose analytic
+    closed loop deviates 0.15 rad from the true one), then learn on-line with and without
+    reward weighting; a second rewarded learner from another bootstrap (seed + 1, amplitude
+    x 1.5, pull x 2) is compared with the first on shared states. ``overrides`` go on top of
+    :data:`CONSISTENCY_OSC`. Returns ``{"reward": report, "no_reward": report, "reward_b":
+    report, "two_learner_disagreement*": ...}`` (reports of :func:`osc_experiment`; the
+    disagreement is ``||u_a - u_b|| / ||u*||`` and, ``*_dynamic``, over ``||u* - h||``)."""
+    kw = dict(minutes=minutes, cycles=cycles, **{**CONSISTENCY_OSC, **overrides})
+    pull = np.asarray(HEAVY_JOINTS_PULL)
     runs = {
-        "reward": osc_experiment(null_amplitude=null_amplitude, seed=seed, **kw),
-        "no_reward": osc_experiment(null_amplitude=null_amplitude, seed=seed, reward=False, **kw),
-        "reward_b": osc_experiment(null_amplitude=1.5 * null_amplitude, null_gain=40.0, seed=seed + 1, **kw),
+        "reward": osc_experiment(null_amplitude=null_amplitude, null_gain=tuple(pull), seed=seed, **kw),
+        "no_reward": osc_experiment(
+            null_amplitude=null_amplitude, null_gain=tuple(pull), seed=seed, reward=False, **kw
+        ),
+        "reward_b": osc_experiment(null_amplitude=1.5 * null_amplitude, null_gain=tuple(2 * pull), seed=seed + 1, **kw),
     }
     a, b = runs["reward"]["_learner"], runs["reward_b"]["_learner"]
-    shared = _shared_states(a, default_reference(a.robot))[0]
-    d = cc.stats(cc.disagreement(a, b, shared))
+    st, ua, h = _shared_states(a, default_reference(a.robot))
+    diff = np.linalg.norm(cc.learned_torques(a, st) - cc.learned_torques(b, st), axis=1)
+    d = cc.stats(diff / np.linalg.norm(ua, axis=1))
+    dd = cc.stats(diff / np.linalg.norm(ua - h, axis=1))
     out = {k: {kk: vv for kk, vv in r.items() if not kk.startswith("_")} for k, r in runs.items()}
     out.update(two_learner_disagreement=d["p95"], two_learner_disagreement_median=d["median"])
-    out["two_learner_disagreement_max"] = d["max"]
+    out.update(two_learner_disagreement_max=d["max"], two_learner_disagreement_dynamic_median=dd["median"])
+    out["two_learner_disagreement_dynamic_p95"] = dd["p95"]
     out["_runs"] = runs
     return out
 

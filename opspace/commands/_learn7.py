@@ -1,5 +1,6 @@
 """The 7-DoF part of ``opspace learn`` (issue 6): ``--robot panda``, ``--law resolved_velocity``,
-``--payload KG --friction C``, ``--payload-change KG``, ``--null-amplitude RAD``, ``--no-reward``.
+``--payload KG --friction C``, ``--payload-change KG``, ``--null-amplitude RAD``, ``--no-reward``,
+``--consistency``.
 
 :func:`add_arguments` adds the flags to the ``learn`` parser; :func:`wanted` says whether a
 parsed command line asks for a 7-DoF experiment; :func:`run` runs it
@@ -40,16 +41,26 @@ def add_arguments(p) -> None:
         help="babble with a joint-space null-space pull offset by RAD: a wrong bootstrap (panda)",
     )
     p.add_argument("--no-reward", action="store_true", help="plain regression (the ablation) (panda)")
+    p.add_argument(
+        "--consistency",
+        action="store_true",
+        help="the global-consistency test from a wrong bootstrap: reward on, off, and a second learner (panda)",
+    )
 
 
 def wanted(args) -> bool:
     """True when the command line asks for a 7-DoF experiment."""
-    return args.robot == "panda" or args.law == "resolved_velocity" or bool(args.payload or args.friction)
+    return (
+        args.robot == "panda"
+        or args.law == "resolved_velocity"
+        or args.consistency
+        or bool(args.payload or args.friction)
+    )
 
 
 def report(args, overrides: dict) -> dict:
     """Run the experiment the arguments describe; JSON-ready report (keys in the module docstring)."""
-    from learning.experiments7 import osc_experiment, velocity_experiment
+    from learning.experiments7 import HEAVY_JOINTS_PULL, consistency_experiment, osc_experiment, velocity_experiment
 
     if args.robot != "panda":
         raise InvalidValueError(
@@ -67,6 +78,10 @@ def report(args, overrides: dict) -> dict:
         return velocity_experiment(minutes=args.minutes, seed=args.seed, cycles=args.cycles, **overrides)
     if args.sigma is not None:
         overrides["sigma"] = args.sigma
+    if args.consistency:
+        return consistency_experiment(
+            args.minutes, args.null_amplitude or 0.2, args.seed, args.cycles, metric=args.metric, **overrides
+        )
     return osc_experiment(
         metric=args.metric,
         minutes=args.minutes,
@@ -76,6 +91,7 @@ def report(args, overrides: dict) -> dict:
         payload=args.payload,
         friction=args.friction,
         null_amplitude=args.null_amplitude,
+        null_gain=HEAVY_JOINTS_PULL,
         reward=not args.no_reward,
         payload_change=args.payload_change,
         **overrides,
@@ -100,7 +116,7 @@ def run(args, overrides: dict, print_json) -> int:
         plot(r, args.plot)
         r["plot"] = args.plot
     clean = {k: v for k, v in r.items() if not k.startswith("_")}
-    if args.json:
+    if args.json or args.consistency:
         print_json(clean)
     else:
         print(table(clean))

@@ -46,10 +46,22 @@ class Experiment:
         seed: learner A's seed (exploration and babbling); B uses ``seed + 1``.
         cycles: evaluation length in reference periods; the first is excluded from the RMS.
         overrides: :class:`~learning.learner.LearnerConfig` fields for every learner.
+        hold_periods: reference periods (20 s on planar3) of on-policy holding at ``x_d(0)``
+            after babbling, before the figure-eight (see :func:`~learning.learner.train`); part
+            of ``experience_s``. Without it, resolved acceleration with seed 1 diverged 8 s
+            after hand-over (slowly growing self-motion); with it the null space settles first.
     """
 
     def __init__(
-        self, robot_name="planar3", metric="khatib", experience_s=360.0, babble_s=60.0, seed=0, cycles=5, overrides=None
+        self,
+        robot_name="planar3",
+        metric="khatib",
+        experience_s=360.0,
+        babble_s=60.0,
+        seed=0,
+        cycles=5,
+        overrides=None,
+        hold_periods=5,
     ):
         self.robot = robots.load(robot_name)
         self.reference = default_reference(self.robot)
@@ -58,6 +70,8 @@ class Experiment:
         self.track_s = period * max(1, round((experience_s - self.babble_s) / period))
         self.metric, self.seed, self.cycles = metric, int(seed), cycles
         self.warmup = 1 if cycles > 1 else 0
+        # on-policy hold at the start point before the figure-eight, inside the budget
+        self.hold_s = min(hold_periods * period, max(0.0, self.track_s - period))
         self.config = dataclasses.replace(LearnerConfig(metric=metric), **(overrides or {}))
         self.runs: dict[str, Run] = {}
         self.report: dict = {}
@@ -77,6 +91,7 @@ class Experiment:
             "babble_s": self.babble_s,
             "track_s": self.track_s,
             "ramp_s": 2 * self.reference.period,
+            "hold_s": self.hold_s,
         }
 
     def train_one(self, label, seed, babbling=None, progress=False, **overrides) -> Run:
@@ -129,6 +144,7 @@ class Experiment:
             "metric": self.metric,
             "sim_s": self.babble_s + self.track_s,
             "babble_s": self.babble_s,
+            "hold_s": self.hold_s,
             "eval_cycles": self.cycles,
             "n_receptive_fields": a.learner.fields.n_fields_,
             "tau": a.learner.tau,
@@ -232,6 +248,7 @@ def _train(job: dict, progress=False, position: int = 0, robot=None) -> Run:
         seed=job["seed"] + 1000,
         progress=bar,
         ramp_s=job["ramp_s"],
+        hold_s=job["hold_s"],
     )
     if bar is not None:
         bar.close()

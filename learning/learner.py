@@ -410,13 +410,17 @@ def train(
     progress=None,
     every: int = 100,
     ramp_s: float = 8.0,
+    hold_s: float = 0.0,
 ) -> History:
     """Babble for ``babble_s`` then learn online while tracking ``reference`` for ``track_s`` [s].
 
     The reference clock starts at hand-over (``t_ref = sim.time - babble_s``) through
     :class:`SoftStart` with ``ramp_s`` (0: none), so at the end of the run the reference is at
     ``reference.at(track_s - ramp_s / 2)``; with ``ramp_s`` two periods and ``track_s`` whole
-    periods that is phase 0, where :func:`learning.consistency.closed_loops` starts. The run stops
+    periods that is phase 0, where :func:`learning.consistency.closed_loops` starts. With
+    ``hold_s`` > 0 the learned law first holds the reference's start point ``x_d(0)`` at rest
+    for ``hold_s`` (on-policy learning in a calm regime: the reward settles the null space
+    before the arm moves; the figure-eight then starts ``hold_s`` later). The run stops
     early when tracking diverges (task error > :data:`DIVERGED_ERR_M`, or a simulation error);
     ``History.diverged_at`` then says when. ``progress(dt_sim, learner, err)`` is called every
     ``every`` steps (e.g. a tqdm bar).
@@ -427,6 +431,8 @@ def train(
     bab = babbling or Babbling()
     learner.reference = reference
     schedule = SoftStart(reference, ramp_s) if ramp_s > 0 else reference
+    start = reference.at(0.0)
+    hold = type(start)(start.x, np.zeros_like(start.xd), np.zeros_like(start.xdd))
     hist = History()
     n_b, n_t = int(round(babble_s / dt)), int(round(track_s / dt))
     err = 0.0
@@ -442,7 +448,7 @@ def train(
             learner.record(snap, u)
         else:
             t_ref = t - n_b * dt
-            target = schedule.at(t_ref)
+            target = hold if t_ref < hold_s else schedule.at(t_ref - hold_s)
             err = float(np.linalg.norm(target.x - snap.x))
             if err > DIVERGED_ERR_M or not math.isfinite(err):
                 hist.diverged_at = t_ref

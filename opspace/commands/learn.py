@@ -3,13 +3,18 @@ it for global consistency against the analytic law -- the main job.
 
 What runs (algorithms.md sections 4 and 10, diagnostics of :mod:`learning.consistency`):
 
-1. learner A: motor babbling, then online learning while tracking the figure-eight;
+1. learner A: 60 s of motor babbling, 20 s of on-policy holding at the figure-eight's start
+   point, then online learning while tracking the figure-eight (soft start over two periods);
 2. evaluation with exploration off: the learned and the analytic closed loop from A's final
    state (task RMS, joint deviation) and the torque error along the learned loop;
 3. learner B (another seed, another babbling distribution): disagreement with A on the
    analytic loop's states;
 4. the ablation: two learners without reward weighting (plain regression), same schedule,
    stopped when they diverge; the same figures.
+
+The learned law uses the kinematics (x, J, Jdot v) and, for khatib and resolved_acceleration,
+the nominal inertia M; no other analytic dynamics. The analytic reference (exact model, same
+metric, same posture u1) is computed only for the comparison.
 """
 
 from __future__ import annotations

@@ -164,7 +164,11 @@ class Experiment:
                 two_learner_disagreement_median=d["median"],
                 two_learner_disagreement_max=d["max"],
                 learner_b_median_rel_torque_err=cc.stats(cc.torque_errors(b.learner, shared))["median"],
+                learner_b_diverged_during_training_s=b.history.diverged_at,
             )
+            if a.history.diverged_at is not None and b.history.diverged_at is not None:
+                # both laws then predict ~0 on states no field covers: "agreement" would be a lie
+                r["two_learner_disagreement_note"] = "both learners diverged in training: not meaningful"
         if ablation:
             r["ablation_no_reward"] = self._ablation(a, second)
         self.report = r
@@ -184,6 +188,8 @@ class Experiment:
             out.update(two_learner_disagreement=d["p95"], two_learner_disagreement_median=d["median"])
             out["two_learner_disagreement_max"] = d["max"]
             out["diverged_during_training_s_b"] = pb.history.diverged_at
+            if pa.history.diverged_at is not None and pb.history.diverged_at is not None:
+                out["two_learner_disagreement_note"] = "both learners diverged in training: not meaningful"
         return out
 
     def plot(self, path) -> None:

@@ -138,6 +138,11 @@ def table(r: dict) -> str:
         abv = ab.get(key)
         ab_s = "never" if key == "time_to_divergence_s" and ab and abv is None else _fmt(abv, scale, unit, digits)
         lines.append(f"{label:28s}{val_s:>16s}{ab_s:>16s}{target:>14s}")
+    for who, src in (("", r), ("no-reward ", ab)):
+        if src.get("two_learner_disagreement_note"):
+            lines.append(f"({who}two-learner figure: {src['two_learner_disagreement_note']})")
+    if r.get("diverged_during_training_s") is not None:
+        lines.append(f"(learner A diverged {r['diverged_during_training_s']:.1f} s after hand-over in training)")
     if ab.get("diverged_during_training_s") is not None:
         lines.append(
             f"(no-reward learners diverged {ab['diverged_during_training_s']:.1f} s after hand-over in training)"

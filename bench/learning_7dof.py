@@ -105,10 +105,16 @@ def curves(seed: int = 0) -> dict:
         "target": 0.10,
         "stretch": 0.05,
         "metric": "median rel. velocity err",
+        "report": _public(rv),
     }
     for metric in ("khatib", "resolved_acceleration"):
         r = osc_experiment(metric=metric, minutes=10.0, seed=seed)
-        out[f"panda_{metric}"] = {"curve": r["curve"], "target": 0.02, "metric": "median rel. torque err"}
+        out[f"panda_{metric}"] = {
+            "curve": r["curve"],
+            "target": 0.02,
+            "metric": "median rel. torque err against ||u* - h||",
+            "report": _public(r),
+        }
     # planar3: the issue-5 learner and schedule, probed the same way
     robot = robots.load("planar3")
     ref = default_reference(robot)

@@ -12,9 +12,11 @@ Per-step keys under ``"panda"`` (after a short training run so the fields exist;
   learner, servo, MuJoCo step) as multiples of real time;
 * ``sim_step_us``, ``kinematics_us`` -- references measured in the same run.
 
-Full mode also runs the experiments of :mod:`learning.experiments7` (resolved velocity 5 min,
-Khatib and resolved acceleration 10 min) and a planar3 Khatib run for comparison, and writes
-the curves to ``bench/learning_7dof_curves.json`` and ``bench/learning_7dof_curves.png``.
+``python -m bench.learning_7dof`` also runs the experiments of :mod:`learning.experiments7`
+(resolved velocity 5 min, Khatib and resolved acceleration 10 min) and a planar3 Khatib run for
+comparison (:func:`curves`, about 15 minutes of wall time, so not part of ``opspace bench``),
+and writes the curves and reports to ``bench/learning_7dof_curves.json`` and the plot to
+``bench/learning_7dof_curves.png``.
 """
 
 from __future__ import annotations
@@ -162,10 +164,16 @@ def plot(data: dict, path) -> None:
 
 
 def run(quick: bool = False) -> dict:
-    out = {"panda": _costs(quick)}
-    if not quick:
-        data = curves()
-        (HERE / "learning_7dof_curves.json").write_text(json.dumps(data, indent=1))
-        plot(data, HERE / "learning_7dof_curves.png")
-        out["panda"]["curves"] = {k: v["curve"] for k, v in data.items()}
-    return out
+    return {"panda": _costs(quick)}
+
+
+def write_curves() -> dict:
+    """Run :func:`curves`; write ``bench/learning_7dof_curves.json`` and ``.png``."""
+    data = curves()
+    (HERE / "learning_7dof_curves.json").write_text(json.dumps(data, indent=1) + "\n")
+    plot(data, HERE / "learning_7dof_curves.png")
+    return data
+
+
+if __name__ == "__main__":
+    write_curves()

@@ -166,9 +166,9 @@ class Experiment:
                 learner_b_median_rel_torque_err=cc.stats(cc.torque_errors(b.learner, shared))["median"],
                 learner_b_diverged_during_training_s=b.history.diverged_at,
             )
-            if a.history.diverged_at is not None and b.history.diverged_at is not None:
-                # both laws then predict ~0 on states no field covers: "agreement" would be a lie
-                r["two_learner_disagreement_note"] = "both learners diverged in training: not meaningful"
+            r["learner_a_median_rel_torque_err_shared"] = cc.stats(cc.torque_errors(a.learner, shared))["median"]
+            if _absent(r["learner_a_median_rel_torque_err_shared"], r["learner_b_median_rel_torque_err"]):
+                r["two_learner_disagreement_note"] = NOT_MEANINGFUL
         if ablation:
             r["ablation_no_reward"] = self._ablation(a, second)
         self.report = r
@@ -188,8 +188,9 @@ class Experiment:
             out.update(two_learner_disagreement=d["p95"], two_learner_disagreement_median=d["median"])
             out["two_learner_disagreement_max"] = d["max"]
             out["diverged_during_training_s_b"] = pb.history.diverged_at
-            if pa.history.diverged_at is not None and pb.history.diverged_at is not None:
-                out["two_learner_disagreement_note"] = "both learners diverged in training: not meaningful"
+            eb = cc.stats(cc.torque_errors(pb.learner, self.shared))["median"]
+            if _absent(out["torque_err_on_shared_states_median"], eb):
+                out["two_learner_disagreement_note"] = NOT_MEANINGFUL
         return out
 
     def plot(self, path) -> None:
@@ -235,6 +236,15 @@ class Experiment:
         fig.tight_layout()
         fig.savefig(path, dpi=100)
         plt.close(fig)
+
+
+NOT_MEANINGFUL = "a learner has no model on the shared states (torque error ~100 %): not meaningful"
+
+
+def _absent(*median_errors) -> bool:
+    """True when some learner predicts ~0 on the shared states (no field there, typically after
+    it diverged into other states): two such laws "agree" trivially."""
+    return any(e is None or e > 0.9 for e in median_errors)
 
 
 def _train(job: dict, progress=False, position: int = 0, robot=None) -> Run:

@@ -366,7 +366,7 @@ def evaluate_rate(
         out[f"wall_{label}_s"] = time.perf_counter() - t0
         if label == "learned":
             rel = np.array([_rel(learner, ana, t, q, xd) for t, q, xd in ctrl.inputs])
-    steps = int(round(warmup_cycles * reference.period / 1e-3))
+    steps = int(round(warmup_cycles * reference.period / sim.dt))
     rel_m = rel[steps:] if len(rel) > steps else rel
     out["median_rel_velocity_err"] = float(np.median(rel_m)) if len(rel_m) else None
     out["p95_rel_velocity_err"] = float(np.percentile(rel_m, 95)) if len(rel_m) else None

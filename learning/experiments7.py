@@ -225,6 +225,8 @@ def osc_experiment(
     payload_change: float | None = None,
     probe_s: float = 60.0,
     tau_sigma2: float = 0.5,
+    babble_reward: bool | None = None,
+    babble_noise: str | None = None,
     **overrides,
 ) -> dict:
     """Learn operational-space control on the panda (module docstring) and evaluate it.
@@ -241,6 +243,13 @@ def osc_experiment(
         payload_change: add this payload [kg] half way through the online phase (the plant then
             has ``payload + payload_change``); reports ``recovery_s``.
         probe_s: learning-curve probe interval [s].
+        babble_reward: reward weighting while babbling (default: ``reward``); False fits the
+            babbled inverse model by plain regression and leaves the repair of its resolution to
+            the on-line phase.
+        babble_noise: metric shaping the babbling noise (default the learner's, except
+            ``"khatib"`` for ``metric="resolved_acceleration"``: its ``L = M`` left the wrist
+            unidentified and the babbled law diverged 1.3-2.7 s after hand-over; see
+            :func:`~learning.panda.train_osc`).
         overrides: :class:`~learning.learner.LearnerConfig` fields on top of :data:`PANDA_OSC`.
 
     Report keys (JSON-ready): those of :func:`evaluate_osc`, ``rmse_after_babbling_m`` (the
@@ -270,7 +279,11 @@ def osc_experiment(
         "rmse_track_m": [],
     }
     out = {"robot": "panda", "metric": metric, "reward": reward, "payload_kg": payload, "friction": friction}
-    hist = train_osc(learner, sim, ref, babble_s, 0.0, bab, SIGMA_BABBLE, seed=seed + 1000)
+    learner.config.reward = reward if babble_reward is None else babble_reward
+    if babble_noise is None and metric == "resolved_acceleration":
+        babble_noise = "khatib"
+    hist = train_osc(learner, sim, ref, babble_s, 0.0, bab, SIGMA_BABBLE, seed=seed + 1000, babble_noise=babble_noise)
+    learner.config.reward = reward
     _probe(curve, learner, shared, sim, hist)
     after = evaluate_osc(copy.deepcopy(learner), ref, sim.q, sim.v, 2, payload, friction)
     out["rmse_after_babbling_m"] = after["rmse_learned_m"]

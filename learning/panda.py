@@ -40,6 +40,7 @@ import math
 
 import numpy as np
 
+from osc.metrics import get_metric
 from osc.references import reference_acceleration
 from robots.errors import InvalidValueError, SimulationError
 
@@ -154,6 +155,7 @@ def train_osc(
     seed=None,
     every: int = 100,
     callback=None,
+    babble_noise=None,
 ) -> History:
     """Babble (:class:`CartesianBabbling`) for ``babble_s`` then learn online while tracking
     ``reference`` for ``track_s`` [s], exploration on throughout (``sigma_babble`` while
@@ -161,10 +163,14 @@ def train_osc(
     follows it), so the tracking phase starts on the reference.
 
     ``callback(k, learner, sim)`` runs every ``every`` steps (e.g. a mid-run payload change).
+    ``babble_noise``: a metric (name or :class:`~osc.metrics.Metric`) whose ``inv_factor``
+    shapes the babbling noise instead of the learner's (``L = M`` of N = M^-2 all but starves
+    the light wrist, whose inverse model then stays unidentified).
     Stops early on divergence (``History.diverged_at``, reference time).
     """
     robot, dt = learner.robot, sim.dt
     bab = babbling or CartesianBabbling()
+    noise = None if babble_noise is None else get_metric(babble_noise)
     plan = bab.plan(reference, learner.posture.q_rest, np.random.default_rng(seed))
     learner.reference = reference
     sigma_track = learner.config.sigma
@@ -185,7 +191,10 @@ def train_osc(
             u = learner.posture(snap) + snap.J.T @ f
             if bab.null_amplitude > 0 or bab.null_offset > 0:
                 u = u + np.asarray(bab.null_gain, dtype=float) * (q_n - snap.q)
-            u = learner._explore(snap, u, None, None, None, True) if learner.config.sigma > 0 else u
+            if noise is not None and learner.config.sigma > 0:
+                u = u + learner.config.sigma * (noise.inv_factor(snap) @ learner.rng.standard_normal(robot.nv))
+            elif learner.config.sigma > 0:
+                u = learner._explore(snap, u, None, None, None, True)
             learner.record(snap, u)
         else:
             learner.config.sigma = sigma_track

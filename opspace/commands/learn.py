@@ -57,10 +57,18 @@ def add_arguments(p) -> None:
     )
     p.add_argument("--jobs", type=int, default=2, help="train the learners in this many processes (default 2)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    from . import _learn7
+
+    _learn7.add_arguments(p)  # the 7-DoF experiments of issue 6
 
 
 def run(args) -> int:
     from learning.experiment import Experiment
+
+    from . import _learn7
+
+    if _learn7.wanted(args):  # --robot panda, --law resolved_velocity, --payload/--friction, --consistency
+        return _learn7.run(args, _overrides(args.set), print_json)
 
     t_wall = time.perf_counter()
     overrides = _overrides(args.set)

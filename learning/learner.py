@@ -366,6 +366,15 @@ class History:
     def arrays(self) -> dict:
         return {k: np.asarray(getattr(self, k)) for k in ("t", "phase", "err", "fields", "tau", "ess")}
 
+    def add(self, t: float, phase: int, err: float, learner) -> None:
+        """Append one row: time [s], phase, task error [m] and the learner's state."""
+        self.t.append(t)
+        self.phase.append(phase)
+        self.err.append(err)
+        self.fields.append(learner.fields.n_fields_)
+        self.tau.append(learner.tau)
+        self.ess.append(learner.ess_fraction)
+
 
 class SoftStart:
     r"""``reference`` on a clock that starts at rest: ``x_d(s(t))`` with
@@ -461,12 +470,7 @@ def train(
             break
         learner.observe(sim.qacc)
         if k % every == every - 1:
-            hist.t.append(sim.time)
-            hist.phase.append(int(k >= n_b))
-            hist.err.append(err)
-            hist.fields.append(learner.fields.n_fields_)
-            hist.tau.append(learner.tau)
-            hist.ess.append(learner.ess_fraction)
+            hist.add(sim.time, int(k >= n_b), err, learner)
             if progress is not None:
                 progress(every * dt, learner, err)
     return hist

@@ -210,12 +210,7 @@ def train_osc(
             break
         learner.observe(sim.qacc)
         if k % every == every - 1:
-            hist.t.append(sim.time)
-            hist.phase.append(int(k >= n_b))
-            hist.err.append(err)
-            hist.fields.append(learner.fields.n_fields_)
-            hist.tau.append(learner.tau)
-            hist.ess.append(learner.ess_fraction)
+            hist.add(sim.time, int(k >= n_b), err, learner)
             if callback is not None:
                 callback(k, learner, sim)
     learner.config.sigma = sigma_track

@@ -15,6 +15,13 @@ section 4), and checked for global consistency against the analytic point-wise o
   (:class:`~learning.learner.LearnedOSC`, :func:`~learning.learner.train`);
 * :mod:`learning.consistency` -- diagnostics (a)-(e): learned vs analytic torques, closed-loop
   task RMS and joint paths, two-learner disagreement, the no-reward ablation;
+* :mod:`learning.velocity` -- the online learner of resolved-velocity control ``qd = f(q, xd)``
+  (the PA-10 analogue; relabelled measured velocities, null-space cost weight, J^T bootstrap);
+* :mod:`learning.panda` -- the operational-space learner scaled to 7 DoF (projected null-space
+  weight, Cartesian-impedance babbler with an optional wrong null-space pull);
+* :mod:`learning.experiments7` -- the 7-DoF experiments (Khatib, consistency from a wrong
+  bootstrap, wrong model and payload change, learned resolved velocity) and the Fig. 1b plot;
+* :mod:`learning.experiment` -- the planar3 experiment behind ``opspace learn``;
 * :mod:`learning.policy_search` -- episodic policy search (the seed's other family).
 
 The learned controller uses the robot's kinematics (x, J, Jdot v: the task definition) and, for

@@ -28,6 +28,24 @@ def median_us(fn, repeat: int = 2000, warmup: int = 200) -> float:
     return statistics.median(samples) * 1e6
 
 
+def reference_us(robot, snap, u, repeat: int) -> dict:
+    """The references every learning suite reports: ``Simulation.step`` at ``snap``'s state
+    (reset after each step to stay there) and ``Robot.kinematics``, medians [us]."""
+    import robots
+
+    probe = robots.Simulation(robot)
+    probe.reset(snap.q, snap.v)
+
+    def sim_step():
+        probe.step(u)
+        probe.reset(snap.q, snap.v)
+
+    return {
+        "sim_step_us": median_us(sim_step, repeat),
+        "kinematics_us": median_us(lambda: robot.kinematics(snap.q, snap.v), repeat),
+    }
+
+
 def _merge(into: dict, new: dict) -> None:
     for key, val in new.items():
         if isinstance(val, dict) and isinstance(into.get(key), dict):

@@ -24,7 +24,7 @@ import robots
 from learning.learner import LearnedOSC, train
 from osc.references import default_reference, reference_acceleration
 
-from . import median_us
+from . import median_us, reference_us
 
 
 def run(quick: bool = False) -> dict:
@@ -54,16 +54,7 @@ def run(quick: bool = False) -> dict:
         learner.observe(qacc)
 
     step = median_us(learn_step, repeat)
-    u = learner.predict(snap, xdd)
-    probe = robots.Simulation(robot)
-    probe.reset(snap.q, snap.v)
-
-    def sim_step():
-        probe.step(u)
-        probe.reset(snap.q, snap.v)
-
-    sim_us = median_us(sim_step, repeat)
-    kin_us = median_us(lambda: robot.kinematics(snap.q, snap.v), repeat)
+    refs = reference_us(robot, snap, learner.predict(snap, xdd), repeat)
     return {
         "planar3": {
             "predict_us": predict,
@@ -72,7 +63,6 @@ def run(quick: bool = False) -> dict:
             "n_receptive_fields": learner.fields.n_fields_,
             "loop_sim_s": loop_s,
             "loop_x_realtime": loop_s / wall,
-            "sim_step_us": sim_us,
-            "kinematics_us": kin_us,
+            **refs,
         }
     }

@@ -33,7 +33,7 @@ from learning.panda import CartesianBabbling, ProjectedOSC, train_osc
 from learning.velocity import LearnedRate, train_rate
 from osc.references import default_reference, reference_acceleration
 
-from . import median_us
+from . import median_us, reference_us
 
 HERE = pathlib.Path(__file__).parent
 
@@ -82,16 +82,7 @@ def _costs(quick: bool) -> dict:
 
     out["rate_predict_update_us"] = median_us(rate_step, repeat)
     out["rate_n_receptive_fields"] = rate.fields.n_fields_
-    u = learner.predict(snap, xdd)
-    probe = robots.Simulation(robot)
-    probe.reset(snap.q, snap.v)
-
-    def sim_step():
-        probe.step(u)
-        probe.reset(snap.q, snap.v)
-
-    out["sim_step_us"] = median_us(sim_step, repeat)
-    out["kinematics_us"] = median_us(lambda: robot.kinematics(snap.q, snap.v), repeat)
+    out.update(reference_us(robot, snap, learner.predict(snap, xdd), repeat))
     return out
 
 

@@ -10,6 +10,7 @@ turns it into the desired task acceleration (Udwadia's stabilised constraint for
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -78,8 +79,8 @@ class FigureEight(_Planar):
     """Figure-eight ``x_d = c + a sin(w t) e1 + b sin(2 w t) e2``, ``w = 2 pi / period``."""
 
     def at(self, t: float) -> Target:
-        w, s1, c1 = self.omega, np.sin(self.omega * t), np.cos(self.omega * t)
-        s2, c2 = np.sin(2 * w * t), np.cos(2 * w * t)
+        w, s1, c1 = self.omega, math.sin(self.omega * t), math.cos(self.omega * t)
+        s2, c2 = math.sin(2 * w * t), math.cos(2 * w * t)
         x = self.center + self.a * s1 * self.e1 + self.b * s2 * self.e2
         xd = self.a * w * c1 * self.e1 + 2 * self.b * w * c2 * self.e2
         xdd = -self.a * w**2 * s1 * self.e1 - 4 * self.b * w**2 * s2 * self.e2
@@ -90,7 +91,7 @@ class Circle(_Planar):
     """Ellipse ``x_d = c + a sin(w t) e1 + b (cos(w t) - 1) e2`` (starts at c, radius a = b)."""
 
     def at(self, t: float) -> Target:
-        w, s, c = self.omega, np.sin(self.omega * t), np.cos(self.omega * t)
+        w, s, c = self.omega, math.sin(self.omega * t), math.cos(self.omega * t)
         x = self.center + self.a * s * self.e1 + self.b * (c - 1.0) * self.e2
         xd = self.a * w * c * self.e1 - self.b * w * s * self.e2
         xdd = -self.a * w**2 * s * self.e1 - self.b * w**2 * c * self.e2

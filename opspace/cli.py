@@ -12,7 +12,7 @@ import sys
 
 from robots.errors import OpspaceError
 
-COMMANDS = ("validate", "track", "learn", "bench", "policy_search")
+COMMANDS = ("validate", "track", "learn", "bench", "policy_search", "skill", "sweep")
 
 
 def _modules():

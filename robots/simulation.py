@@ -8,6 +8,7 @@ relabel their samples with.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 from collections.abc import Callable
@@ -62,7 +63,8 @@ class Simulation:
             raise InvalidValueError(f"friction: expected finite values >= 0 N m s/rad, got {friction}")
         self.payload, self.armature, self.torque_noise = float(payload), float(armature), float(torque_noise)
         plant = robot.with_payload(payload) if payload > 0 else robot
-        self.model = plant.mujoco_model(joint_limits=joint_limits, armature=armature)
+        # a private copy: the robot's compiled model is shared, and the time step is ours alone
+        self.model = copy.copy(plant.mujoco_model(joint_limits=joint_limits, armature=armature))
         self.model.opt.timestep = dt
         self.data = mujoco.MjData(self.model)
         self.dt = float(dt)

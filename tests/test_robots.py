@@ -243,3 +243,12 @@ def test_diverging_simulation_names_step_and_time():
     with pytest.raises(SimulationError, match=r"at step \d+ \(t = [0-9.]+ s\)"):
         for _ in range(100):
             sim.step(np.full(3, 1e300))
+
+
+def test_simulations_with_different_steps_do_not_interfere():
+    # each Simulation owns its MuJoCo model: a second one with another dt must not change the first
+    robot = robots.load("planar3")
+    fine = robots.Simulation(robot, dt=1e-3)
+    robots.Simulation(robot, dt=5e-3)
+    fine.step(np.zeros(3))
+    assert fine.time == pytest.approx(1e-3, abs=1e-15)

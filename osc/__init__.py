@@ -1,24 +1,30 @@
 r"""opspace osc: what the analytic controller DOES.
 
-The point-wise optimal family (Peters et al. 2008; algorithms.md section 2): for any SPD metric
-N, ``u`` minimises ``(u - u1)^T N (u - u1)`` subject to ``J qdd = xdd_ref - Jdot v``. The metric is
-the single knob: ``"resolved_acceleration"`` (N = M^-2), ``"khatib"`` (N = M^-1),
-``"min_torque"`` (N = I), or your own. Laws are pure functions of a
-:class:`robots.Snapshot` and a reference acceleration; controller objects hold the rest.
+The point-wise optimal family (Udwadia 2003; Peters, Mistry, Udwadia, Nakanishi & Schaal 2008):
+for any SPD metric N, ``u`` minimises ``(u - u1)^T N (u - u1)`` subject to
+``J qdd = xdd_ref - Jdot v``. The metric is the single knob (:data:`~osc.metrics.METRICS`:
+``"resolved_acceleration"`` N = M^-2, ``"khatib"`` N = M^-1, ``"min_torque"`` N = I, or your own).
+
+Every law -- point-wise optimal, Khatib's classical form, resolved velocity with its servo, the
+QP form, the learned laws of :mod:`learning` -- follows one protocol,
+``law(snapshot, task, xdd_ref, u1, target) -> command`` (:mod:`osc.laws`), and one
+:class:`~osc.controller.Controller` runs any of them with a robot, task, reference and posture.
 
 Modules: :mod:`~osc.tasks` (planar, 3-D position, 6-D pose; error, J, Jdot v),
 :mod:`~osc.references` (figure-eight, circle, minimum jerk, constant; the task PD),
-:mod:`~osc.metrics`, :mod:`~osc.laws` (the point-wise optimal law, Khatib's classical form),
-:mod:`~osc.velocity` (resolved-velocity laws and their torque servo), :mod:`~osc.posture`,
-:mod:`~osc.controllers`, :mod:`~osc.evaluation` (closed-loop measurement in MuJoCo) and
-:mod:`~osc.identities` (the spec's checks, run by ``opspace validate``).
+:mod:`~osc.metrics`, :mod:`~osc.laws` (the protocol, the point-wise optimal law, Khatib's
+classical form), :mod:`~osc.velocity` (resolved-velocity laws and their servo), :mod:`~osc.qp`
+(limits), :mod:`~osc.posture`, :mod:`~osc.controller`, :mod:`~osc.catalog` (the named laws),
+:mod:`~osc.evaluation` (closed-loop measurement in MuJoCo) and :mod:`~osc.identities` (the
+checks of the analytic identities, run by ``opspace validate``).
 """
 
-from .controllers import ANALYTIC_LAWS, OperationalSpaceController, analytic_controller
-from .laws import Command, khatib_classical, pointwise_optimal
-from .metrics import Metric, get_metric
+from .catalog import ANALYTIC_LAWS, make_law
+from .controller import Controller
+from .laws import Command, KhatibClassical, PointwiseOptimal, khatib_classical, null_space_cost, pointwise_optimal
+from .metrics import METRICS, Metric, get_metric
 from .posture import ModelBasedPosture, ModelFreePosture, default_posture
-from .qp import QPCommand, QPLaw, QPLimits, QPOperationalSpaceController
+from .qp import QPCommand, QPLaw, QPLimits, qp_law
 from .references import (
     Circle,
     Constant,
@@ -30,41 +36,47 @@ from .references import (
     reference_acceleration,
 )
 from .tasks import PlanarPosition, Pose, PoseTarget, Position, Task, default_task, get_task
-from .velocity import RateCommand, ResolvedVelocityController, damped_least_squares, resolved_velocity
+from .velocity import RateCommand, RateServo, ServoCommand, WeightedRate, damped_least_squares, resolved_velocity
 
 __all__ = [
     "ANALYTIC_LAWS",
+    "METRICS",
     "Circle",
     "Command",
     "Constant",
+    "Controller",
     "FigureEight",
     "Gains",
+    "KhatibClassical",
     "Metric",
     "MinimumJerk",
     "ModelBasedPosture",
     "ModelFreePosture",
-    "OperationalSpaceController",
-    "QPCommand",
-    "QPLaw",
-    "QPLimits",
-    "QPOperationalSpaceController",
-    "Target",
-    "default_reference",
-    "get_metric",
-    "khatib_classical",
-    "pointwise_optimal",
-    "reference_acceleration",
-    "analytic_controller",
-    "default_posture",
     "PlanarPosition",
+    "PointwiseOptimal",
     "Pose",
     "PoseTarget",
     "Position",
-    "Task",
-    "default_task",
-    "get_task",
-    "ResolvedVelocityController",
+    "QPCommand",
+    "QPLaw",
+    "QPLimits",
     "RateCommand",
+    "RateServo",
+    "ServoCommand",
+    "Target",
+    "Task",
+    "WeightedRate",
     "damped_least_squares",
+    "default_posture",
+    "default_reference",
+    "default_task",
+    "get_metric",
+    "get_task",
+    "khatib_classical",
+    "make_law",
+    "null_space_cost",
+    "pointwise_optimal",
+    "qp_law",
+    "reference_acceleration",
     "resolved_velocity",
 ]

@@ -23,6 +23,10 @@ from robots.simulation import Log, Simulation, rollout
 
 from .tasks import default_task, get_task
 
+SPEED_RTOL = 1e-9
+"""A speed counts as over its limit beyond ``v_max (1 + SPEED_RTOL)``: a bound that a QP
+enforces holds to the solver's round-off, not to the last bit."""
+
 
 @dataclasses.dataclass
 class TrackResult:
@@ -64,7 +68,7 @@ def track(
         sim: the plant; default a fresh ``Simulation(robot)`` at ``robot.q_home``, at rest.
             A given ``sim`` runs from its current state and time.
         warmup_cycles: periods excluded from the error statistics (default ``min(2, cycles - 1)``,
-            and 0 for a single cycle): "RMS after two cycles" of spec check 10.
+            and 0 for a single cycle): the "RMS after two cycles" tracking criterion.
         task: task (or name) whose error is measured; default the robot's default task.
         cycle_s: period [s] used when the reference is not periodic (default 4 s).
 
@@ -72,8 +76,11 @@ def track(
         :class:`TrackResult`. ``metrics`` keys: ``rmse_m`` (RMS of ``||x_d - x||`` over the
         measured cycles; position rows only for a pose task, whose orientation RMS is
         ``rmse_rad``), ``max_err_m``, ``max_abs_torque`` [N m] and
-        ``max_abs_torque_over_limit`` (max ``|u_i| / u_max_i``) and ``limit_violations``
-        (steps with some ``|u_i| > u_max_i``) over the whole run, ``joint_drift_rad_per_cycle``
+        ``max_abs_torque_over_limit`` (max ``|u_i| / u_max_i``), ``limit_violations`` (steps
+        whose command or state is outside a limit of the robot: ``|u_i| > u_max_i``, ``q_i``
+        outside ``[q_min_i, q_max_i]``, ``|v_i| > v_max_i (1 + SPEED_RTOL)``), their split
+        ``limit_violations_by_kind`` and the flag ``over_limits``, all over the whole run and
+        against the robot's own limits whatever the law, ``joint_drift_rad_per_cycle``
         (``max |q(t) - q(t - T)|`` over the last cycle; None for fewer than 2 cycles),
         ``min_sigma``, ``max_damping`` (None without diagnostics), ``wall_s``, ``sim_s``,
         ``steps``, ``cycles``, ``warmup_cycles``, ``period_s``, plus ``controller.summary()``.
@@ -116,6 +123,11 @@ def track(
     e_pos = np.linalg.norm(error[start:, pos_rows], axis=1)
     u_max = np.where(robot.u_max > 0, robot.u_max, np.inf)
     over = np.abs(log.u) / u_max
+    kinds = {
+        "torque": np.any(over > 1.0, axis=1),
+        "position": np.any((log.q < robot.q_min) | (log.q > robot.q_max), axis=1),
+        "velocity": np.any(np.abs(log.v) > robot.v_max * (1.0 + SPEED_RTOL), axis=1),
+    }
     sigma, damping = np.array(sigma), np.array(damping)
     drift = None
     if len(log.q) >= 2 * steps_per_cycle:
@@ -126,7 +138,9 @@ def track(
         "max_err_m": float(e_pos.max()),
         "max_abs_torque": float(np.max(np.abs(log.u))),
         "max_abs_torque_over_limit": float(over.max()),
-        "limit_violations": int(np.count_nonzero(np.any(over > 1.0, axis=1))),
+        "limit_violations": int(np.count_nonzero(kinds["torque"] | kinds["position"] | kinds["velocity"])),
+        "limit_violations_by_kind": {k: int(np.count_nonzero(b)) for k, b in kinds.items()},
+        "over_limits": bool(any(b.any() for b in kinds.values())),
         "joint_drift_rad_per_cycle": drift,
         "min_sigma": None if np.all(np.isnan(sigma)) else float(np.nanmin(sigma)),
         "max_damping": None if np.all(np.isnan(damping)) else float(np.nanmax(damping)),

@@ -1,4 +1,7 @@
-r"""The identities every analytic law must satisfy (algorithms.md section 9, checks 1-7 and 11).
+r"""The identities every analytic law must satisfy: Khatib (1987), Hsu, Hauser & Sastry (1989) and
+the minimum-torque law as members of the point-wise optimal family (Peters et al. 2008), square-root
+invariance, constraint satisfaction, point-wise optimality, null-space purity, resolved velocity
+(Whitney 1969; Liegeois 1977; Nakamura & Hanafusa 1986) and the QP form.
 
 Each identity compares the hot-path law (root-free, one ``eigh``) against an independent closed
 form built from ``numpy.linalg.pinv``, ``scipy.linalg.sqrtm``, a Cholesky factor, Pinocchio's
@@ -11,7 +14,7 @@ errors unless its doc says otherwise). :func:`identity_residuals` takes the wors
 ``n_states`` cases; ``opspace validate`` reports it and fails when ``value > tol``. Adding an
 identity is one decorated function::
 
-    @identity("qp_vs_analytic", tol=1e-6, doc="QP with inactive bounds == (2.3), relative")
+    @identity("qp_vs_analytic", tol=1e-6, doc="QP with inactive bounds == the analytic law, relative")
     def _qp_vs_analytic(case):
         ...
         return relative(u_qp, u_analytic)
@@ -82,7 +85,7 @@ class Identity:
 
 
 IDENTITIES: dict[str, Identity] = {}
-"""Registry of the identities (name -> :class:`Identity`), in the order of the spec."""
+"""Registry of the identities (name -> :class:`Identity`)."""
 
 
 def identity(name: str, tol: float, doc: str):
@@ -112,7 +115,7 @@ def task_matrices(case: Case):
 
 
 def law_with_root(At, bt, Ninv_half, u1) -> np.ndarray:
-    r"""``u = u1 + R (A~ R)^+ (b~ - A~ u1)`` for a factor ``R R^T = N^{-1}`` (spec (2.3))."""
+    r"""``u = u1 + R (A~ R)^+ (b~ - A~ u1)`` for a factor ``R R^T = N^{-1}``."""
     return u1 + Ninv_half @ np.linalg.pinv(At @ Ninv_half) @ (bt - At @ u1)
 
 
@@ -133,13 +136,13 @@ METRICS = (*NAMED, "custom")
 # ---- checks 1-7 -----------------------------------------------------------------------------
 
 
-@identity("khatib_equivalence", 1e-10, "check 1: general law, N = M^-1 == Khatib's classical form (relative)")
+@identity("khatib_equivalence", 1e-10, "general law, N = M^-1 == Khatib's classical form (relative)")
 def _khatib(case: Case) -> float:
     u = pointwise_optimal(case.snap, case.xdd_ref, "khatib", case.u1).u
     return relative(u, khatib_classical(case.snap, case.xdd_ref, case.u1))
 
 
-@identity("hsu_equivalence", 1e-10, "check 2: N = M^-2, u1 = M qdd0 + h == M[J^+(xdd-Jdv) + (I-J^+J)qdd0] + h")
+@identity("hsu_equivalence", 1e-10, "N = M^-2, u1 = M qdd0 + h == M[J^+(xdd-Jdv) + (I-J^+J)qdd0] + h")
 def _hsu(case: Case) -> float:
     s = case.snap
     qdd0 = case.u1  # any joint acceleration [rad/s^2] serves as the posture acceleration
@@ -148,7 +151,7 @@ def _hsu(case: Case) -> float:
     return relative(pointwise_optimal(s, case.xdd_ref, "resolved_acceleration", s.M @ qdd0 + s.h).u, oracle)
 
 
-@identity("min_torque_equivalence", 1e-10, "check 3: N = I == (JM^-1)^+ b~ + (I - (JM^-1)^+ JM^-1) u1")
+@identity("min_torque_equivalence", 1e-10, "N = I == (JM^-1)^+ b~ + (I - (JM^-1)^+ JM^-1) u1")
 def _min_torque(case: Case) -> float:
     At, bt = task_matrices(case)
     P = np.linalg.pinv(At)
@@ -156,7 +159,7 @@ def _min_torque(case: Case) -> float:
     return relative(pointwise_optimal(case.snap, case.xdd_ref, "min_torque", case.u1).u, oracle)
 
 
-@identity("sqrt_invariance", 1e-10, "check 4: sqrtm(N)^-1, chol(N^-1) and root-free forms agree, every metric")
+@identity("sqrt_invariance", 1e-10, "sqrtm(N)^-1, chol(N^-1) and root-free forms agree, every metric")
 def _sqrt_invariance(case: Case) -> float:
     At, bt = task_matrices(case)
     worst = 0.0
@@ -170,7 +173,7 @@ def _sqrt_invariance(case: Case) -> float:
     return worst
 
 
-@identity("constraint_aba", 1e-9, "check 5: ||J aba(q, v, u) + Jdot v - xdd_ref|| [m/s^2], every metric")
+@identity("constraint_aba", 1e-9, "||J aba(q, v, u) + Jdot v - xdd_ref|| [m/s^2], every metric")
 def _constraint_aba(case: Case) -> float:
     r, s = case.robot, case.snap
     worst = 0.0
@@ -181,7 +184,7 @@ def _constraint_aba(case: Case) -> float:
     return worst
 
 
-@identity("constraint_mujoco", 1e-6, "check 5: MuJoCo's measured J qacc + Jdot v == xdd_ref (relative), every metric")
+@identity("constraint_mujoco", 1e-6, "MuJoCo's measured J qacc + Jdot v == xdd_ref (relative), every metric")
 def _constraint_mujoco(case: Case) -> float:
     from robots.simulation import Simulation
 
@@ -196,7 +199,7 @@ def _constraint_mujoco(case: Case) -> float:
     return worst
 
 
-@identity("pointwise_optimality", 1e-10, "check 6: cost(u* + d) >= cost(u*) for random d in ker(J M^-1) (relative)")
+@identity("pointwise_optimality", 1e-10, "cost(u* + d) >= cost(u*) for random d in ker(J M^-1) (relative)")
 def _optimality(case: Case) -> float:
     r"""Worst relative decrease of ``(u - u1)^T N (u - u1)`` over 20 random null-space ``d``
     scaled like ``u* - u1``; also the first-order term ``2 d^T N (u* - u1)``, which must vanish."""
@@ -216,7 +219,7 @@ def _optimality(case: Case) -> float:
     return worst
 
 
-@identity("nullspace_purity", 1e-10, "check 7: ||J M^-1 u_ns|| / (||J M^-1|| ||u_ns||), projected u1, every metric")
+@identity("nullspace_purity", 1e-10, "||J M^-1 u_ns|| / (||J M^-1|| ||u_ns||), projected u1, every metric")
 def _purity(case: Case) -> float:
     """``u_ns`` = the law with ``u1`` minus the law without: the projected ``u1`` term."""
     At, _ = task_matrices(case)
@@ -228,7 +231,7 @@ def _purity(case: Case) -> float:
     return worst
 
 
-# ---- check 11: resolved velocity ------------------------------------------------------------
+# ---- resolved velocity (Whitney 1969; Liegeois 1977; Nakamura & Hanafusa 1986) ---------------
 
 
 def _rate_case(case: Case):
@@ -236,7 +239,7 @@ def _rate_case(case: Case):
     return case.rng.normal(size=case.robot.m), case.rng.normal(size=case.robot.nv)
 
 
-@identity("rmrc_pseudoinverse", 1e-10, "check 11: W = I law (undamped) == J^+ xd + (I - J^+ J) qd0 (relative)")
+@identity("rmrc_pseudoinverse", 1e-10, "W = I law (undamped) == J^+ xd + (I - J^+ J) qd0 (relative)")
 def _rmrc_pinv(case: Case) -> float:
     xd, qd0 = _rate_case(case)
     J = case.snap.J
@@ -245,7 +248,7 @@ def _rmrc_pinv(case: Case) -> float:
     return relative(resolved_velocity(case.snap, xd, "identity", qd0, damping=0.0).qd, oracle)
 
 
-@identity("rmrc_inertia_weighted", 1e-10, "check 11: W = M law (undamped) == Jbar xd + (I - Jbar J) qd0 (relative)")
+@identity("rmrc_inertia_weighted", 1e-10, "W = M law (undamped) == Jbar xd + (I - Jbar J) qd0 (relative)")
 def _rmrc_inertia(case: Case) -> float:
     xd, qd0 = _rate_case(case)
     s = case.snap
@@ -255,13 +258,13 @@ def _rmrc_inertia(case: Case) -> float:
     return relative(resolved_velocity(s, xd, "inertia", qd0, damping=0.0).qd, oracle)
 
 
-@identity("dls_zero_damping", 1e-10, "check 11: DLS with lambda = 0 == J^+ xd away from singularities (relative)")
+@identity("dls_zero_damping", 1e-10, "DLS with lambda = 0 == J^+ xd away from singularities (relative)")
 def _dls_zero(case: Case) -> float:
     xd, _ = _rate_case(case)
     return relative(damped_least_squares(case.snap.J, xd, 0.0).qd, np.linalg.pinv(case.snap.J) @ xd)
 
 
-@identity("dls_bounded", 1.0, "check 11: variable-damping ||qd|| * 2 lambda_max / ||xd|| at a rank-deficient J")
+@identity("dls_bounded", 1.0, "variable-damping ||qd|| * 2 lambda_max / ||xd|| at a rank-deficient J")
 def _dls_bounded(case: Case) -> float:
     """The robot's J with its smallest singular value set to 1e-12 (an exact singularity); the
     DLS bound ``||qd|| <= ||xd|| / (2 lambda)`` must hold, so the ratio is <= 1."""
@@ -276,9 +279,9 @@ def _dls_bounded(case: Case) -> float:
     return float(np.linalg.norm(cmd.qd) * 2 * LAMBDA_MAX_RATE / np.linalg.norm(xd))
 
 
-@identity("qp_vs_analytic", 1e-6, "check 8: QP law (persistent OSQP, eps 1e-9), bounds inactive == (2.3), 3 metrics")
+@identity("qp_vs_analytic", 1e-6, "QP law (persistent OSQP, eps 1e-9), bounds inactive == the analytic law, 3 metrics")
 def _qp_vs_analytic(case: Case) -> float:
-    from .qp import analytic_agreement  # osc.qp imports the controllers; keep this module light
+    from .qp import analytic_agreement  # keep this module light: osc.qp pulls in the solvers
 
     return analytic_agreement(case.snap, case.xdd_ref, case.u1)
 

@@ -1,20 +1,28 @@
-r"""Point-wise optimal operational-space control (algorithms.md sections 2.2-2.4, 2.6).
+r"""Point-wise optimal operational-space control (Peters, Mistry, Udwadia, Nakanishi & Schaal 2008).
 
-At each instant, ``u`` minimises ``(u - u1)^T N (u - u1)`` subject to the task constraint
-``A qdd = b`` with ``qdd = M^{-1}(u + F)``, ``F = -h`` (Peters, Mistry, Udwadia, Nakanishi &
-Schaal 2008, eq. (2.3) of the spec):
+**The law protocol.** Every control law of the toolbox -- these, the QP form
+(:class:`osc.qp.QPLaw`), resolved velocity with its servo (:class:`osc.velocity.RateServo`) and
+the learned laws -- is a callable ``law(snap, task, xdd_ref, u1, target) -> command``: a
+:class:`robots.Snapshot`, a task (:mod:`osc.tasks`; None for the snapshot's default task),
+the reference task acceleration [m/s^2], the joint-space preference ``u1`` [N m] (or None)
+and the reference's :class:`~osc.references.Target` at this instant (velocity-level laws read
+it). The command has ``u`` [N m] and the diagnostics the law can give. Optional ``reset()``
+(stateful laws) and ``summary() -> dict``. :class:`osc.controller.Controller` runs any law.
+
+**The point-wise optimal law.** At each instant, ``u`` minimises ``(u - u1)^T N (u - u1)`` subject to the task constraint
+``A qdd = b`` with ``qdd = M^{-1}(u + F)``, ``F = -h`` (Udwadia 2003; Peters et al. 2008, with
+the null-space preference ``u1``):
 
 .. math::
 
     u^* = u_1 + N^{-1/2} B^+ (\tilde b - \tilde A u_1),\qquad
     \tilde A = A M^{-1},\ \tilde b = b - A M^{-1} F,\ B = \tilde A N^{-1/2}
 
-With ``A = J`` and ``b = xdd_ref - Jdot v``. The hot path uses the root-free form (2.2):
+With ``A = J`` and ``b = xdd_ref - Jdot v``. The hot path uses the root-free form:
 ``u* = u1 + W G^{-1} (b~ - A~ u1)`` with ``W = N^{-1} A~^T`` and ``G = A~ W = B B^T``, solved
 through the eigenvalues of the small m x m matrix G, which give ``sigma_min(B)`` for free.
 Near a singularity the variable damping of Nakamura & Hanafusa
-(``lambda^2 = lambda_max^2 (1 - (sigma_min/eps)^2)`` when ``sigma_min < eps``, spec section
-2.6) replaces ``G^{-1}`` by ``(G + lambda^2 I)^{-1}``, which bounds the task part:
+(1986; ``lambda^2 = lambda_max^2 (1 - (sigma_min/eps)^2)`` when ``sigma_min < eps``) replaces ``G^{-1}`` by ``(G + lambda^2 I)^{-1}``, which bounds the task part:
 ``||N^{1/2}(u - u1)|| <= ||b~ - A~ u1|| / (2 lambda)``. For the torque laws ``eps`` and
 ``lambda_max`` are relative to ``sigma_max(B)``: B's units differ with N (m/s^2 per N m for
 N = I, per N m / sqrt(kg m^2) for N = M^-1, ...), and a ratio is the same knob for every metric.
@@ -226,7 +234,7 @@ def khatib_classical(snap, xdd_ref, tau0=None, A=None, Adot_v=None) -> np.ndarra
         \mu = \bar J^T C\dot q - \Lambda \dot J \dot q,\ p = \bar J^T g
 
     Written independently of :func:`pointwise_optimal` (no shared code) so that their
-    equality for N = M^{-1} is a test (spec check 1), not an assumption. Undamped.
+    equality for N = M^{-1} is a test, not an assumption. Undamped.
 
     Returns:
         joint torques [N m], shape (n,).
@@ -242,3 +250,65 @@ def khatib_classical(snap, xdd_ref, tau0=None, A=None, Adot_v=None) -> np.ndarra
     mu = Jbar.T @ Cv - Lam @ Jdot_v
     p = Jbar.T @ snap.g
     return J.T @ (Lam @ xdd + mu + p) + (np.eye(n) - J.T @ Jbar.T) @ tau0
+
+
+def null_space_cost(e, A, N, W) -> float:
+    r"""The part of the cost ``||e||_N^2`` that the task does not explain:
+
+    .. math::
+
+        \|e\|_N^2 - r^T (A W)^{-1} r,\qquad r = A e,\quad W = N^{-1} A^T
+
+    i.e. ``||e_0||_N^2`` of the N-orthogonal null-space component ``e_0`` of ``e`` (the
+    cost decomposition of Peters & Schaal, IJRR 2008: ``e^T N e = e^{*T} N e^* + e_0^T N e_0``
+    with ``e^*`` the minimum-N-norm vector of the same task image ``A e``). Zero exactly when
+    ``e`` is the N-optimal resolution of its own task image. Used at the torque level
+    (``e = u - u1``, ``A = J M^{-1}``) and at the velocity level (``e = qd - qd0``, ``A = J``,
+    ``N = W``).
+
+    Args:
+        e: deviation from the preference, shape (n,).
+        A: task matrix, shape (m, n).
+        N: metric, shape (n, n).
+        W: ``N^{-1} A^T``, shape (n, m).
+    """
+    r = A @ e
+    return float(e @ N @ e) - float(r @ np.linalg.solve(A @ W, r))
+
+
+class PointwiseOptimal:
+    """The point-wise optimal law as a law object: ``law(snap, task, xdd_ref, u1, target)``.
+
+    Args:
+        metric: a metric name of :data:`osc.metrics.METRICS`, an SPD matrix, a callable or a
+            :class:`~osc.metrics.Metric` (see :func:`pointwise_optimal`).
+        lambda_max: largest damping relative to ``sigma_max(B)`` (module docstring).
+    """
+
+    def __init__(self, metric="khatib", lambda_max: float = LAMBDA_MAX) -> None:
+        self.metric = get_metric(metric)
+        self.lambda_max = float(lambda_max)
+
+    def __call__(self, snap, task, xdd_ref, u1=None, target=None) -> Command:
+        """:class:`Command` at ``snap`` for ``task`` (None: the snapshot's default task)."""
+        if task is None:
+            return pointwise_optimal(snap, xdd_ref, self.metric, u1, lambda_max=self.lambda_max)
+        A, Adot_v = task.constraint(snap)
+        return pointwise_optimal(snap, xdd_ref, self.metric, u1, A, Adot_v, task.eps_sigma, self.lambda_max)
+
+    def __repr__(self) -> str:
+        return f"PointwiseOptimal({self.metric.name!r})"
+
+
+class KhatibClassical:
+    """:func:`khatib_classical` as a law object (undamped; the diagnostics are NaN)."""
+
+    metric = get_metric("khatib")
+
+    def __call__(self, snap, task, xdd_ref, u1=None, target=None) -> Command:
+        A, Adot_v = (None, None) if task is None else task.constraint(snap)
+        u = khatib_classical(snap, xdd_ref, u1, A, Adot_v)
+        return Command(u, math.nan, math.nan, 0.0, math.nan)
+
+    def __repr__(self) -> str:
+        return "KhatibClassical()"

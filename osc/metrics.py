@@ -1,6 +1,6 @@
-r"""Metrics N of the point-wise optimal law (algorithms.md section 2.4).
+r"""Metrics N of the point-wise optimal law (Peters, Mistry, Udwadia, Nakanishi & Schaal 2008).
 
-A metric gives, at a snapshot, what the root-free law (2.2) needs: ``N^{-1} X`` for a matrix
+A metric gives, at a snapshot, what the root-free law needs: ``N^{-1} X`` for a matrix
 ``X``, and a factor ``L`` with ``L L^T = N^{-1}`` (used to shape exploration noise). The named
 metrics have closed forms that need no inversion and no square root:
 
@@ -151,6 +151,8 @@ def _spd(N, n) -> np.ndarray:
 
 
 NAMED = {cls.name: cls for cls in (ResolvedAcceleration, Khatib, MinTorque)}
+METRICS = tuple(NAMED)
+"""The named metrics, the one list of them (command-line choices included)."""
 _SHARED = {name: cls() for name, cls in NAMED.items()}  # stateless: one instance each
 
 

@@ -1,8 +1,9 @@
-"""Null-space preferences ``u1`` (algorithms.md section 2.3): posture control.
+"""Null-space preferences ``u1``: posture control (Peters et al. 2008, the shifted cost
+``(u - u1)^T N (u - u1)``).
 
 Both pull the arm toward ``q_rest`` with joint gains ``kp`` [1/s^2 or N m/rad] and ``kd``
-[1/s or N m s/rad]; per-joint arrays are accepted (the Panda's light wrist needs smaller
-damping under Euler at 1 ms: ``K_D dt / m > 2`` is unstable, spec section 11).
+[1/s or N m s/rad]; per-joint arrays are accepted (a light wrist needs smaller damping under
+Euler at 1 ms: see :mod:`robots.defaults` for the stability condition).
 """
 
 from __future__ import annotations
@@ -41,29 +42,10 @@ class ModelBasedPosture(_Posture):
         return snap.M @ self.acceleration(snap.q, snap.v) + snap.h
 
 
-PANDA_POSTURE_KD = (10.0, 10.0, 10.0, 10.0, 2.0, 2.0, 0.5)
-"""Per-joint posture damping [N m s/rad] that is stable under Euler at 1 ms (spec section 11)."""
-
-
-def default_posture(robot, metric=None, kp: float | None = None) -> ModelFreePosture:
-    """The model-free posture ``u1 = -kp (q - q_home) - kd v`` used by the default controllers.
-
-    ``kp`` [N m/rad] defaults to 25 (spec sections 5.2 and 11), except for the panda under
-    ``metric="min_torque"``: there it is 100. The minimum-norm task torque of N = I pushes
-    the light wrist joints hard along the null space (its joint acceleration carries
-    ``M^-2``), and with ``kp = 25`` the arm wanders up to 3.9 rad from home for about seven
-    4-s cycles before it settles; ``kp = 100`` keeps the excursion to 1.2 rad and the orbit is
-    periodic after one cycle (``opspace track --robot panda --law min_torque``).
-    planar3: ``kd = 10`` (spec section 5.2); panda: ``kd =`` :data:`PANDA_POSTURE_KD`. Any
-    other arm: ``kd_i = min(10, 0.2 M_ii(q_home) / 1 ms)``, which keeps ``kd dt / M_ii`` well
-    below the Euler bound of 2 on light distal joints.
-    """
-    if kp is None:
-        kp = 100.0 if (robot.name == "panda" and metric == "min_torque") else 25.0
-    if robot.name == "panda":
-        kd = PANDA_POSTURE_KD
-    elif robot.name == "planar3":
-        kd = 10.0
-    else:
-        kd = np.minimum(10.0, 0.2 * np.diag(robot.kinematics(robot.q_home).M) / 1e-3)
+def default_posture(robot, metric=None) -> ModelFreePosture:
+    """The model-free posture ``u1 = -kp (q - q_home) - kd v`` [N m] with the robot's posture
+    gains (:attr:`robots.Robot.defaults`: data for a registered arm, computed and stable
+    under Euler for any other) for ``metric`` (a :class:`~osc.metrics.Metric`, its name, or
+    None)."""
+    kp, kd = robot.defaults.posture.gains(metric)
     return ModelFreePosture(robot.q_home, kp, kd)

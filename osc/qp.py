@@ -86,10 +86,8 @@ import numpy as np
 from robots.checks import as_vector
 from robots.errors import InvalidValueError, UnknownNameError
 
-from .controllers import OperationalSpaceController
 from .laws import pointwise_optimal, solve_constrained, task_terms
 from .metrics import get_metric
-from .references import DEFAULT_GAINS, Gains, Reference
 
 SOFT_WEIGHT = 1e3
 """Relative weight of the task in the soft fallback (dimensionless, see module docstring)."""
@@ -445,10 +443,18 @@ class QPLaw:
         metric: as in :func:`osc.laws.pointwise_optimal`.
         solver: None for the persistent native OSQP, or a qpsolvers solver name (``"daqp"``,
             ``"osqp"``, ...); a missing one raises :class:`SolverUnavailableError`.
+        torque_limit_scale: recorded in :meth:`summary` (the scale the limits were built with).
         **settings: solver settings (persistent OSQP: ``eps``, ``max_iter`` or OSQP settings).
     """
 
-    def __init__(self, limits: QPLimits, metric="khatib", solver: str | None = None, **settings) -> None:
+    def __init__(
+        self,
+        limits: QPLimits,
+        metric="khatib",
+        solver: str | None = None,
+        torque_limit_scale: float | None = None,
+        **settings,
+    ) -> None:
         if not isinstance(limits, QPLimits):
             raise InvalidValueError(f"limits: expected a QPLimits, got {type(limits).__name__}")
         n = len(limits.u_lo)
@@ -464,6 +470,8 @@ class QPLaw:
         self._joint_limits = (limits.q_min + pm, limits.q_max - pm, (1.0 - SPEED_MARGIN) * limits.v_max)
         self.metric = get_metric(metric)
         self.backend = make_backend(solver, **settings)
+        self.torque_limit_scale = torque_limit_scale
+        self.reset()
 
     def data(self, snap, xdd_ref, u1, A=None, Adot_v=None) -> QPData:
         """The :class:`QPData` at ``snap`` for ``xdd_ref`` [m/s^2] (m,) and ``u1`` [N m] (n,);
@@ -489,10 +497,31 @@ class QPLaw:
             ok = ok and np.all(Cx >= data.cl - ACCEPT_TOL) and np.all(Cx <= data.cu + ACCEPT_TOL)
         return bool(ok)
 
-    def __call__(self, snap, xdd_ref, u1=None, A=None, Adot_v=None) -> QPCommand:
-        """The :class:`QPCommand` at ``snap`` (:class:`robots.Snapshot`) for ``xdd_ref`` [m/s^2],
-        shape (m,), with posture ``u1`` [N m], shape (n,) (zero if omitted); ``A`` (m, n) and
-        ``Adot_v`` (m,) select another task (default: the snapshot's)."""
+    def __call__(self, snap, task, xdd_ref, u1=None, target=None) -> QPCommand:
+        """The :class:`QPCommand` at ``snap`` (:class:`robots.Snapshot`) for ``task`` (None: the
+        snapshot's default task) and ``xdd_ref`` [m/s^2], shape (m,), with posture ``u1`` [N m],
+        shape (n,) (zero if omitted): the law protocol of :mod:`osc.laws`."""
+        cmd = self._solve(snap, xdd_ref, u1, *((None, None) if task is None else task.constraint(snap)))
+        self._steps += 1
+        self._fallbacks += cmd.fallback
+        self._max_residual = max(self._max_residual, cmd.residual)
+        return cmd
+
+    def reset(self) -> None:
+        """Zero the counters of :meth:`summary`."""
+        self._steps = self._fallbacks = 0
+        self._max_residual = 0.0
+
+    def summary(self) -> dict:
+        """Counts since :meth:`reset`, JSON-ready: ``qp_fallback_steps`` (steps where the hard
+        task was infeasible), ``qp_max_residual`` [m/s^2], ``qp_steps``, ``torque_limit_scale``
+        (``u_hi`` over the robot's limits, when the limits came from :meth:`QPLimits.from_robot`)."""
+        out = {"qp_fallback_steps": self._fallbacks, "qp_max_residual": self._max_residual, "qp_steps": self._steps}
+        if self.torque_limit_scale is not None:
+            out["torque_limit_scale"] = self.torque_limit_scale
+        return out
+
+    def _solve(self, snap, xdd_ref, u1, A, Adot_v) -> QPCommand:
         n = len(snap.q)
         if n != len(self.limits.u_lo):
             raise InvalidValueError(f"snapshot: expected {len(self.limits.u_lo)} joints (the limits'), got {n}")
@@ -525,99 +554,11 @@ class QPLaw:
         return QPCommand(u, math.sqrt(r @ r), level != HARD, level, active_u, active_j, qdd, status, iters, solve_time)
 
 
-class QPOperationalSpaceController(OperationalSpaceController):
-    """:class:`~osc.controllers.OperationalSpaceController` with the QP law: callable
-    ``u = c(t, q, v)``, the last :class:`QPCommand` in ``last``.
-
-    It also counts, over the states it is called at, what :func:`osc.evaluation.track` merges
-    into its metrics through :meth:`summary` (reset by :meth:`reset`).
-
-    Args:
-        robot, reference, metric, posture, gains, task: as for the analytic controller.
-        torque_limit_scale: torque bounds are ``torque_limit_scale * robot.u_max`` (dimensionless).
-        dt: control period [s]; horizon_steps: see :class:`QPLimits`.
-        limits: a :class:`QPLimits` instead of the three above.
-        solver, **settings: see :class:`QPLaw`.
-    """
-
-    def __init__(
-        self,
-        robot,
-        reference: Reference,
-        metric="khatib",
-        posture=None,
-        gains: Gains = DEFAULT_GAINS,
-        torque_limit_scale: float = 1.0,
-        dt: float = 1e-3,
-        horizon_steps: int = 1,
-        limits: QPLimits | None = None,
-        solver: str | None = None,
-        task=None,
-        **settings,
-    ) -> None:
-        super().__init__(robot, reference, metric, posture, gains, task)
-        limits = limits or QPLimits.from_robot(robot, torque_limit_scale, dt, horizon_steps)
-        self.law = QPLaw(limits, self.metric, solver, **settings)
-        self.reset()
-
-    @property
-    def limits(self) -> QPLimits:
-        return self.law.limits
-
-    def reset(self) -> None:
-        """Zero the counters of :meth:`summary`."""
-        lim = self.law.limits  # 1 / bound on each side (0 for a bound that allows no torque that way)
-        self._inv_hi = np.divide(1.0, lim.u_hi, out=np.zeros(len(lim.u_hi)), where=lim.u_hi > 0)
-        self._inv_lo = np.divide(1.0, lim.u_lo, out=np.zeros(len(lim.u_lo)), where=lim.u_lo < 0)
-        self._steps = self._fallbacks = self._violations = 0
-        self._kinds = {"torque": 0, "position": 0, "velocity": 0}
-        self._max_over = 0.0
-        self._max_residual = 0.0
-
-    def command(self, t: float, snap) -> QPCommand:
-        """The :class:`QPCommand` at time ``t`` [s] and snapshot ``snap``."""
-        u1 = None if self.posture is None else self.posture(snap)
-        task = self.task
-        A, Adot_v = (None, None) if task is None else (task.jacobian(snap), task.jdot_v(snap))
-        self.last = cmd = self.law(snap, self.xdd_ref(t, snap), u1, A, Adot_v)
-        self.last_snapshot = snap
-        lim = self.law.limits
-        over = float(np.max(np.maximum(cmd.u * self._inv_hi, cmd.u * self._inv_lo)))  # |u_i| / limit_i
-        bad = (
-            over > 1.0,
-            bool(np.any(snap.q < lim.q_min) or np.any(snap.q > lim.q_max)),
-            bool(np.any(np.abs(snap.v) > lim.v_max * (1.0 + VIOLATION_RTOL))),
-        )
-        for kind, b in zip(self._kinds, bad, strict=True):
-            self._kinds[kind] += b
-        self._violations += any(bad)
-        self._steps += 1
-        self._fallbacks += cmd.fallback
-        self._max_over = max(self._max_over, over)
-        self._max_residual = max(self._max_residual, cmd.residual)
-        return cmd
-
-    def summary(self) -> dict:
-        """Counts since :meth:`reset`, JSON-ready.
-
-        ``max_abs_torque_over_limit``: max over steps of ``|u_i| / limit_i`` against the torque
-        limits the QP enforces (``torque_limit_scale * u_max``); ``limit_violations``: steps
-        whose state (q, v) or command is outside a position, speed or torque limit (speed
-        beyond ``v_max (1 + VIOLATION_RTOL)``), ``limit_violations_by_kind`` the split;
-        ``qp_fallback_steps``: steps where the hard task was infeasible; ``qp_max_residual``
-        [m/s^2]; ``torque_limit_scale``.
-        """
-        lim = self.law.limits
-        scale = float(np.max(lim.u_hi / np.where(self.robot.u_max > 0, self.robot.u_max, np.inf)))
-        return {
-            "max_abs_torque_over_limit": self._max_over,
-            "limit_violations": self._violations,
-            "limit_violations_by_kind": dict(self._kinds),
-            "qp_fallback_steps": self._fallbacks,
-            "qp_max_residual": self._max_residual,
-            "qp_steps": self._steps,
-            "torque_limit_scale": scale,
-        }
+def qp_law(robot, metric="khatib", torque_limit_scale: float = 1.0, dt: float = 1e-3, solver=None, **settings):
+    """:class:`QPLaw` with ``QPLimits.from_robot(robot, torque_limit_scale, dt)``: the QP law
+    of a robot's own limits (torque bounds ``torque_limit_scale * u_max`` [N m])."""
+    limits = QPLimits.from_robot(robot, torque_limit_scale, dt)
+    return QPLaw(limits, metric, solver, torque_limit_scale=torque_limit_scale, **settings)
 
 
 def analytic_agreement(
@@ -635,7 +576,7 @@ def analytic_agreement(
     At, bt = task_terms(snap, xdd_ref)
     worst = 0.0
     for metric in metrics:
-        cmd = QPLaw(limits, metric, solver, **settings)(snap, xdd_ref, u1)
+        cmd = QPLaw(limits, metric, solver, **settings)(snap, None, xdd_ref, u1)
         if cmd.fallback or cmd.active_torque.any() or cmd.active_joint.any():
             return math.inf
         ref = solve_constrained(At, bt, get_metric(metric).inv_times(snap, At.T), u1, lam2=0.0).u

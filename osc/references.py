@@ -1,4 +1,4 @@
-r"""Task-space references and the reference acceleration (algorithms.md section 2.5).
+r"""Task-space references and the reference acceleration (Peters & Schaal, IJRR 2008).
 
 A reference gives the desired task position, velocity and acceleration at time ``t`` [s]:
 ``ref.at(t) -> Target(x, xd, xdd)`` in [m], [m/s], [m/s^2]. The PD law
@@ -42,7 +42,7 @@ class Gains(NamedTuple):
 
 
 DEFAULT_GAINS = Gains(100.0, 20.0)
-"""omega_n = 10 rad/s, zeta = 1 (spec section 5.2)."""
+"""omega_n = 10 rad/s, zeta = 1 (each robot's own are in ``robot.defaults.gains``)."""
 
 
 def reference_acceleration(target: Target, x, xd, gains: Gains = DEFAULT_GAINS) -> np.ndarray:
@@ -134,26 +134,19 @@ class Constant(Reference):
 TRAJECTORIES = ("figure8", "circle", "point", "constant")
 
 
-def default_reference(robot, kind: str = "figure8", period: float = 4.0) -> Reference:
-    """Each robot's default reference, inside its workspace and away from singularities.
+def default_reference(robot, kind: str = "figure8", period: float | None = None) -> Reference:
+    """The robot's default reference (:attr:`robots.Robot.defaults`: data for a registered
+    arm, sized from its reach for any other), inside its workspace and away from singularities.
 
-    planar3: figure-eight centred at (1.5, 1.0) m, a = 0.4 m, b = 0.2 m (spec section 5.2).
-    panda: in the vertical y-z plane through the tool point at ``q_home`` (0.307, 0, 0.487) m,
-    amplitudes 0.15 m (y) and 0.08 m (z, double frequency) (spec section 11).
-    ``circle`` uses the first amplitude as radius; ``point`` is a minimum-jerk move over
-    ``period / 2`` to ``center + a e1``; ``constant`` holds the centre.
+    ``figure8``: ``center + a sin(wt) e1 + b sin(2wt) e2``; ``circle`` uses ``a`` as radius;
+    ``point`` is a minimum-jerk move over ``period / 2`` to ``center + a e1``, then a hold;
+    ``constant`` holds the centre. ``period`` [s] defaults to the robot's.
     """
     if kind not in TRAJECTORIES:
         raise UnknownNameError("trajectory", kind, TRAJECTORIES)
-    if robot.name == "planar3":
-        center, a, b, e1, e2 = np.array([1.5, 1.0]), 0.4, 0.2, None, None
-    else:
-        center = robot.kinematics(robot.q_home).x.copy()
-        a, b = 0.15, 0.08
-        m = len(center)
-        e1, e2 = (np.eye(m)[1], np.eye(m)[2]) if m >= 3 else (None, None)
-        if robot.name != "panda":
-            a, b = 0.05, 0.03  # a user's arm: a small curve around its home position
+    spec = robot.defaults.reference
+    center, a, b, e1, e2 = spec.center, spec.a, spec.b, spec.e1, spec.e2
+    period = spec.period if period is None else period
     if kind == "figure8":
         return FigureEight(center, a, b, period, e1, e2)
     if kind == "circle":

@@ -60,6 +60,15 @@ class Task:
         contiguous = rows == tuple(range(rows[0], rows[0] + len(rows)))
         # a slice keeps J6[rows] a view (no copy on the 1 kHz path)
         self._index = slice(rows[0], rows[-1] + 1) if contiguous else list(rows)
+        self.from_snapshot = False
+        """True when this is the robot's default position task: ``x``, ``J``, ``Jdot_v`` are then
+        read from the snapshot as it already holds them (:func:`default_task`)."""
+
+    def constraint(self, snap) -> tuple[np.ndarray, np.ndarray]:
+        """``(A, Adot_v)`` of the acceleration constraint ``A qdd = xdd_ref - Adot_v``."""
+        if self.from_snapshot:
+            return snap.J, snap.Jdot_v
+        return self.jacobian(snap), self.jdot_v(snap)
 
     @property
     def dim(self) -> int:
@@ -88,6 +97,8 @@ class Task:
 
     def reference_acceleration(self, snap, target: Target, gains: Gains = DEFAULT_GAINS) -> np.ndarray:
         """``xdd_ref = xdd_d + kd (xd_d - A v) + kp error(x_d)`` [m/s^2, rad/s^2], shape (m,)."""
+        if self.from_snapshot:
+            return reference_acceleration(target, snap.x, snap.J @ snap.v, gains)
         m = self.dim
         x_d = as_vector(target.x, m, "target.x")
         # reference_acceleration adds kp (x_d - x); pass x = x_d - error so it adds kp * error
@@ -183,8 +194,12 @@ def get_task(task) -> Task:
 
 
 def default_task(robot) -> Task:
-    """The task matching ``robot.task_rows``: planar3 -> PlanarPosition, panda -> Position."""
+    """The task matching ``robot.task_rows`` (rows (0, 1): :class:`PlanarPosition`; (0, 1, 2):
+    :class:`Position`; all six: :class:`Pose`). Position tasks read ``x``, ``J`` and ``Jdot v``
+    straight from the snapshot (``from_snapshot``), which already holds those rows."""
     for cls in TASKS.values():
         if cls.rows == robot.task_rows:
-            return cls()
+            task = cls()
+            task.from_snapshot = max(cls.rows) < 3
+            return task
     raise InvalidValueError(f"{robot.name}: no task class has rows {robot.task_rows}; valid: {list(TASKS)}")

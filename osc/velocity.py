@@ -1,7 +1,7 @@
-r"""Resolved-velocity (resolved motion rate) control (algorithms.md section 3).
+r"""Resolved-velocity (resolved motion rate) control (Whitney 1969; Liegeois 1977).
 
 The kinematic laws map a desired task velocity ``xd_ref`` [m/s] to joint velocities ``qd``
-[rad/s]. All are one point-wise optimal problem (spec section 3, "point-wise optimal form"):
+[rad/s]. All are one point-wise optimal problem:
 
 .. math::
 
@@ -22,8 +22,8 @@ The kinematic laws map a desired task velocity ``xd_ref`` [m/s] to joint velocit
 The same root-free solver as the torque laws (:func:`osc.laws.solve_constrained`): one
 ``eigh`` of the m x m matrix ``J W^-1 J^T``, no ``pinv``, no square root.
 
-On a torque-controlled robot (spec section 3, "velocity-based" operational-space control of
-Nakanishi et al. 2008) :class:`ResolvedVelocityController` integrates the law kinematically
+On a torque-controlled robot ("velocity-based" operational-space control of Nakanishi et al.
+2008) :class:`RateServo` integrates the law kinematically
 (``q_d <- q_d + qd_d dt``, closed-loop on the task error of ``q_d``), differences ``qd_d`` for
 ``qdd_d`` and servoes the arm with computed torque
 ``u = M (qdd_d + K_D (qd_d - qd) + K_P (q_d - q)) + h``.
@@ -40,8 +40,6 @@ from robots.errors import InvalidValueError, UnknownNameError
 
 from .laws import solve_constrained
 from .metrics import Metric, MinTorque, get_metric
-from .references import Reference
-from .tasks import get_task
 
 EPS_RATE = 0.05
 """Damping starts when sigma_min(J W^{-1/2}) falls below this [m/rad for W = I]."""
@@ -129,7 +127,7 @@ def weighted_rate(
 def pseudoinverse_rate(J, xd_ref, qd0=None, damping=None) -> RateCommand:
     r"""Liegeois' law ``qd = J^+ xd_ref + (I - J^+ J) qd0`` [rad/s] (W = I), root-free.
 
-    Equal to the pseudo-inverse form for J of full row rank (spec check 11); ``damping`` as
+    Equal to the pseudo-inverse form for J of full row rank; ``damping`` as
     in :func:`weighted_rate`.
     """
     J = np.asarray(J, dtype=float)
@@ -159,90 +157,114 @@ def resolved_velocity(snap, xd_ref, weight="identity", qd0=None, A=None, damping
     return weighted_rate(J, xd_ref, get_weight(weight).inv_times(snap, J.T), qd0, damping)
 
 
-class ResolvedVelocityController:
-    r"""Resolved-velocity control on a torque-controlled arm (spec section 3).
+class WeightedRate:
+    """The analytic rate source of :class:`RateServo`: the W-weighted law
+    ``qd = qd0 + W^-1 A^T (A W^-1 A^T + lambda^2 I)^-1 (xd_ref - A qd0)``.
 
-    Each call, at time ``t`` with measured ``(q, qd)``:
+    Args:
+        weight: see :func:`resolved_velocity`.
+        damping: None (variable damping) or a fixed lambda.
+    """
+
+    def __init__(self, weight="identity", damping=None) -> None:
+        self.weight = get_weight(weight)
+        self.damping = damping
+
+    def __call__(self, kin, A, xd_ref, qd0) -> RateCommand:
+        return weighted_rate(A, xd_ref, self.weight.inv_times(kin, A.T), qd0, self.damping)
+
+
+class ServoCommand(NamedTuple):
+    """The torque of :class:`RateServo` with the diagnostics of its rate law.
+
+    Attributes:
+        u: joint torques [N m], shape (n,).
+        qd: the commanded joint velocity ``qd_d`` [rad/s], shape (n,).
+        residual, sigma_min, damping, leakage: of the rate law (:class:`RateCommand`).
+    """
+
+    u: np.ndarray
+    qd: np.ndarray
+    residual: float
+    sigma_min: float
+    damping: float
+    leakage: float
+
+
+class RateServo:
+    r"""Resolved-velocity control on a torque-controlled arm, as a law object (the
+    "velocity-based" operational-space control of Nakanishi et al. 2008). Each call:
 
     1. kinematics at the integrated ``q_d``: ``xd_ref = xd_d + k (x_d - x(q_d))``;
-    2. ``qd_d`` from :func:`resolved_velocity` with ``qd0 = -k0 (q_d - q_rest)`` (Liegeois'
-       gradient of ``H = k0/2 ||q - q_rest||^2``);
+    2. ``qd_d = rate(kin_d, A, xd_ref, qd0)`` with ``qd0 = -k0 (q_d - q_rest)`` (Liegeois'
+       gradient of ``H = k0/2 ||q - q_rest||^2``); ``rate`` is :class:`WeightedRate` for the
+       analytic law, or a learned rate law;
     3. ``qdd_d = (qd_d - qd_d_prev) / dt`` (zero on the first step);
     4. ``u = M(q) (qdd_d + K_D (qd_d - qd) + K_P (q_d - q)) + h(q, qd)``;
     5. ``q_d <- q_d + qd_d dt``.
 
-    ``q_d`` starts at the first measured ``q``; :meth:`reset` (or a call with a smaller ``t``)
-    restarts it. ``last`` holds the :class:`RateCommand`, ``last_u`` the torque.
+    ``q_d`` starts at the first measured ``q``; :meth:`reset` restarts it. The torque-level
+    ``u1`` of the law protocol is not used (the null-space preference is ``qd0``).
 
     Args:
-        robot: :class:`robots.Robot`.
-        reference: :class:`~osc.references.Reference` in the task's coordinates.
-        weight: see :func:`resolved_velocity`.
+        robot: :class:`robots.Robot` (kinematics at ``q_d``; ``M``, ``h`` of the servo).
+        rate: the rate source, ``rate(kin, A, xd_ref, qd0) -> RateCommand``; default
+            ``WeightedRate("identity")`` (W = I).
         k: task feedback gain [1/s].
         k0: null-space posture gain [1/s]; ``q_rest`` defaults to ``robot.q_home`` [rad].
-        servo_kp, servo_kd: joint servo gains [1/s^2], [1/s] (spec section 11: 400, 40).
+        servo_kp, servo_kd: joint servo gains [1/s^2], [1/s].
         dt: control period [s] (the integration step of ``q_d``).
-        task: a :class:`~osc.tasks.Task` or name; default the robot's default task.
-        damping: None (variable damping) or a fixed lambda.
     """
+
+    metric = None
 
     def __init__(
         self,
         robot,
-        reference: Reference,
-        weight="identity",
+        rate=None,
         k: float = 50.0,
         k0: float = 2.0,
         q_rest=None,
         servo_kp: float = 400.0,
         servo_kd: float = 40.0,
         dt: float = 1e-3,
-        task=None,
-        damping=None,
     ) -> None:
         for label, val in (("k", k), ("k0", k0), ("servo_kp", servo_kp), ("servo_kd", servo_kd), ("dt", dt)):
             if not (np.isfinite(val) and val >= 0) or (label == "dt" and val == 0):
                 raise InvalidValueError(f"{label}: expected a finite value >= 0 (dt > 0), got {val}")
-        self.robot, self.reference = robot, reference
-        self.weight = get_weight(weight)
+        self.robot = robot
+        self.rate = WeightedRate() if rate is None else rate
         self.k, self.k0, self.servo_kp, self.servo_kd, self.dt = k, k0, servo_kp, servo_kd, dt
         self.q_rest = robot.q_home.copy() if q_rest is None else as_vector(q_rest, robot.nv, "q_rest")
-        self.task = None if task is None else get_task(task)
-        self.damping = damping
-        self.last = None
-        self.last_u = None
         self.reset()
 
     def reset(self) -> None:
         """Forget ``q_d``: the next call starts the integration at the measured ``q``."""
         self.q_d = None
         self._qd_prev = None
-        self._t_prev = -np.inf
 
-    def rate(self, t: float, kin) -> RateCommand:
-        """The resolved-velocity command at time ``t`` and the snapshot ``kin`` of ``q_d``."""
-        target = self.reference.at(t)
-        task = self.task
-        if task is None:
+    def desired_rate(self, kin, task, target):
+        """``(A, xd_ref, qd0)`` at the snapshot ``kin`` of ``q_d``: the rate law's inputs."""
+        if task is None or task.from_snapshot:
             A, err = kin.J, target.x - kin.x
         else:
             A, err = task.jacobian(kin), task.error(kin, as_vector(target.x, task.dim, "target.x"))
-        qd0 = -self.k0 * (kin.q - self.q_rest)
-        return weighted_rate(A, target.xd + self.k * err, self.weight.inv_times(kin, A.T), qd0, self.damping)
+        return A, target.xd + self.k * err, -self.k0 * (kin.q - self.q_rest)
 
-    def __call__(self, t: float, q, v) -> np.ndarray:
-        robot = self.robot
-        snap = robot.kinematics(q, v)
-        if self.q_d is None or t <= self._t_prev:
-            self.reset()
+    def __call__(self, snap, task, xdd_ref=None, u1=None, target=None) -> ServoCommand:
+        if target is None:
+            raise InvalidValueError("RateServo needs the reference target (x_d, xd_d) of the step")
+        if self.q_d is None:
             self.q_d = snap.q.copy()
-        kin = robot.kinematics(self.q_d)
-        cmd = self.rate(t, kin)
+        kin = self.robot.kinematics(self.q_d)
+        cmd = self.rate(kin, *self.desired_rate(kin, task, target))
         qd_d = cmd.qd
         qdd_d = np.zeros_like(qd_d) if self._qd_prev is None else (qd_d - self._qd_prev) / self.dt
         a = qdd_d + self.servo_kd * (qd_d - snap.v) + self.servo_kp * (self.q_d - snap.q)
         u = snap.M @ a + snap.h
         self.q_d = self.q_d + qd_d * self.dt
-        self._qd_prev, self._t_prev = qd_d, t
-        self.last, self.last_u = cmd, u
-        return u
+        self._qd_prev = qd_d
+        return ServoCommand(u, qd_d, cmd.residual, cmd.sigma_min, cmd.damping, cmd.leakage)
+
+    def __repr__(self) -> str:
+        return f"RateServo({type(self.rate).__name__}, k={self.k})"

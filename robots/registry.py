@@ -1,23 +1,22 @@
-"""The named robots: each is :func:`robots.robot.from_urdf` applied to one URDF."""
+"""The registered robots: each folder ``robots/<name>/`` with a ``robot.toml`` is one.
+
+A ``robot.toml`` has a ``[model]`` table (``urdf`` relative to the folder, or
+``example_robot_data`` naming a URDF of that wheel; ``task_frame``, ``task_rows``,
+``lock_joints``, ``gravity``, ``limits_source``), a ``[defaults]`` table (see
+:mod:`robots.defaults`) and a ``[learner]`` table of tuned learner settings. Adding an arm is
+adding a folder; nothing in the code names it.
+"""
 
 from __future__ import annotations
 
 import importlib.metadata
 from pathlib import Path
 
-from .errors import InvalidValueError, UnknownNameError
+from .defaults import from_table, read_table
+from .errors import InvalidValueError, ModelFileError, UnknownNameError
 from .robot import Robot, from_urdf
 
 _HERE = Path(__file__).resolve().parent
-
-PLANAR3_HOME = (1.481, -0.690, -1.577)
-"""Elbow-up configuration [rad] whose end effector is at the figure-eight centre (1.5, 1.0) m
-(algorithms.md section 10 gives it as q_rest)."""
-
-PANDA_HOME = (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785)
-"""The Franka "ready" pose [rad] (algorithms.md section 11's q_rest)."""
-
-PANDA_FINGERS = ("panda_finger_joint1", "panda_finger_joint2")
 
 
 def example_robot_data_urdf(relative: str) -> Path:
@@ -35,40 +34,38 @@ def example_robot_data_urdf(relative: str) -> Path:
     raise InvalidValueError(f"example-robot-data has no file ending in {suffix!r}")
 
 
-def _planar3() -> Robot:
-    return from_urdf(
-        _HERE / "planar3" / "planar3.urdf",
-        "ee",
-        name="planar3",
-        q_home=PLANAR3_HOME,
-        task_rows=(0, 1),
-        gravity=(0.0, -9.81, 0.0),
-        limits_source="robots/planar3/README.md (chosen for this toolbox; not a real arm)",
-    )
-
-
-def _panda() -> Robot:
-    return from_urdf(
-        example_robot_data_urdf("panda_description/urdf/panda.urdf"),
-        "panda_hand_tcp",
-        lock_joints=PANDA_FINGERS,
-        name="panda",
-        q_home=PANDA_HOME,
-        task_rows=(0, 1, 2),
-        limits_source="<limit> tags of example-robot-data's panda.urdf (Franka datasheet values)",
-    )
-
-
-_REGISTRY = {"planar3": _planar3, "panda": _panda}
+def _folders() -> dict[str, Path]:
+    return {p.parent.name: p for p in sorted(_HERE.glob("*/robot.toml"))}
 
 
 def available() -> tuple[str, ...]:
-    """Names accepted by :func:`load`."""
-    return tuple(_REGISTRY)
+    """Names accepted by :func:`load`: the folders of ``robots/`` that hold a ``robot.toml``."""
+    return tuple(_folders())
 
 
 def load(name: str) -> Robot:
-    """Load a named robot (``"planar3"`` or ``"panda"``); each call builds a new one."""
-    if name not in _REGISTRY:
-        raise UnknownNameError("robot", name, available())
-    return _REGISTRY[name]()
+    """Load a registered robot by name; each call builds a new one."""
+    folders = _folders()
+    if name not in folders:
+        raise UnknownNameError("robot", name, tuple(folders))
+    path = folders[name]
+    table = read_table(path)
+    spec = table.get("model", {})
+    try:
+        urdf = path.parent / spec["urdf"] if "urdf" in spec else example_robot_data_urdf(spec["example_robot_data"])
+        task_frame = spec["task_frame"]
+    except KeyError as exc:
+        raise ModelFileError(f"{path}: [model] needs {exc.args[0]!r} (and 'urdf' or 'example_robot_data')") from exc
+    defaults_table = table.get("defaults", {})
+    robot = from_urdf(
+        urdf,
+        task_frame,
+        lock_joints=tuple(spec.get("lock_joints", ())),
+        name=name,
+        q_home=defaults_table.get("home"),
+        task_rows=tuple(spec.get("task_rows", (0, 1, 2))),
+        gravity=tuple(spec.get("gravity", (0.0, 0.0, -9.81))),
+        limits_source=spec.get("limits_source"),
+    )
+    robot.defaults = from_table({**defaults_table, "learner": table.get("learner", {})}, robot, f"robots/{name}/robot.toml")
+    return robot

@@ -101,14 +101,14 @@ class Robot:
         task_rows,
         q_home,
         limits_source: str,
+        defaults=None,
     ) -> None:
         if model.nq != model.nv:
+            kinds = sorted({model.joints[j].shortname() for j in range(1, model.njoints) if model.joints[j].nq != model.joints[j].nv})
             raise InvalidValueError(
-                f"{name}: only revolute/prismatic joints are supported (nq={model.nq}, nv={model.nv})"
+                f"{name}: only revolute and prismatic joints are supported (nq = {model.nq} != nv = {model.nv}: "
+                f"joints of type {', '.join(kinds)}); lock them (lock_joints=...) or use a URDF with limited joints"
             )
-        frames = [f.name for f in model.frames]
-        if not model.existFrame(task_frame):
-            raise UnknownNameError("frame", task_frame, frames)
         self.name = name
         self.model = model
         self.data = model.createData()
@@ -117,7 +117,7 @@ class Robot:
         for jid in range(1, model.njoints):
             joint_axis(model, jid)  # raises for unsupported joint types
         self.task_frame = task_frame
-        self.frame_id = model.getFrameId(task_frame)
+        self.frame_id = frame_id(model, task_frame)
         if model.frames[self.frame_id].parentJoint == 0:
             raise InvalidValueError(f"task frame {task_frame!r} is fixed to the world; it must move with a joint")
         self.task_rows = tuple(int(r) for r in task_rows)
@@ -128,7 +128,12 @@ class Robot:
         self.v_max = readonly(model.velocityLimit.copy())
         self.u_max = readonly(model.effortLimit.copy())
         self.limits_source = limits_source
-        self.q_home = readonly(as_vector(q_home, self.nv, "q_home"))
+        if np.any(~np.isfinite(self.q_min)) or np.any(~np.isfinite(self.q_max)) or np.any(self.q_min >= self.q_max):
+            raise InvalidValueError(
+                f"{name}: expected finite joint limits with q_min < q_max, got {self.q_min.tolist()} .. {self.q_max.tolist()}"
+            )
+        given_home = q_home
+        self.q_home = readonly(0.5 * (self.q_min + self.q_max) if q_home is None else as_vector(q_home, self.nv, "q_home"))
         if np.any(self.q_home < self.q_min) or np.any(self.q_home > self.q_max):
             raise InvalidValueError(f"{name}: q_home {self.q_home} outside the joint limits")
         rows = self.task_rows
@@ -140,6 +145,13 @@ class Robot:
         self.mj_model = mujoco.MjModel.from_xml_string(self.mjcf)
         self.site_id = mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_SITE, task_frame)
         self._zero = np.zeros(self.nv)
+        if defaults is None:
+            from .defaults import computed
+
+            defaults = computed(self, given_home)
+        self.defaults = defaults
+        """:class:`robots.defaults.Defaults`: home, posture and task gains, reference, region."""
+        self.q_home = defaults.home
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, nv={self.nv}, task_frame={self.task_frame!r}, task_rows={self.task_rows})"
@@ -173,7 +185,7 @@ class Robot:
         model = self.model.copy()
         frame = model.frames[self.frame_id]
         model.appendBodyToJoint(frame.parentJoint, payload_inertia(mass, frame.placement), pin.SE3.Identity())
-        return Robot(self.name, model, self.task_frame, self.task_rows, self.q_home, self.limits_source)
+        return Robot(self.name, model, self.task_frame, self.task_rows, self.q_home, self.limits_source, self.defaults)
 
     def kinematics(self, q, v=None) -> Snapshot:
         """One Pinocchio pass at ``(q, v)``: task kinematics and joint-space dynamics.
@@ -261,6 +273,26 @@ class Robot:
         return q, v
 
 
+def frame_id(model: pin.Model, name: str) -> int:
+    """Id of the frame ``name``, resolved clearly: an unknown name lists the frames; a name
+    carried by several frames (a link and a joint of the same name, say) resolves to the one
+    frame if they all sit at the same place, the link (BODY) one first, and is reported with
+    their types otherwise."""
+    ids = [i for i, f in enumerate(model.frames) if f.name == name]
+    if not ids:
+        raise UnknownNameError("frame", name, sorted({f.name for f in model.frames}))
+    if len(ids) == 1:
+        return ids[0]
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, pin.neutral(model))
+    first = data.oMf[ids[0]]
+    if all(np.allclose(data.oMf[i].homogeneous, first.homogeneous, atol=1e-12) for i in ids[1:]):
+        bodies = [i for i in ids if model.frames[i].type == pin.FrameType.BODY]
+        return (bodies or ids)[0]
+    kinds = ", ".join(f"{model.frames[i].type.name} (parent joint {model.names[model.frames[i].parentJoint]!r})" for i in ids)
+    raise InvalidValueError(f"frame {name!r} is ambiguous: {len(ids)} frames at different places carry it: {kinds}")
+
+
 def from_urdf(
     path,
     task_frame: str,
@@ -270,6 +302,7 @@ def from_urdf(
     task_rows=(0, 1, 2),
     gravity=(0.0, 0.0, -9.81),
     limits_source: str | None = None,
+    defaults=None,
 ) -> Robot:
     """Build a :class:`Robot` from a URDF file.
 
@@ -279,24 +312,33 @@ def from_urdf(
         lock_joints: names of joints to lock at zero (their links' inertia is folded into
             the parent link, as Pinocchio's ``buildReducedModel`` does).
         name: robot name (default: the URDF's file stem).
-        q_home: home configuration of the remaining joints [rad] (default: the middle of the limits).
+        q_home: home configuration of the remaining joints [rad] (default: computed, see
+            :func:`robots.defaults.choose_home`).
         task_rows: rows of the 6-D LOCAL_WORLD_ALIGNED task used by default (0..2 position).
         gravity: gravity in the world frame [m/s^2], shape (3,).
         limits_source: documentation of where the URDF limits come from.
+        defaults: a :class:`robots.defaults.Defaults` (default: computed from the model).
+
+    Raises:
+        InvalidValueError: a missing or malformed URDF, unsupported joints, bad limits.
+        UnknownNameError: an unknown task frame or locked joint (the valid names are listed).
     """
     path = Path(path)
     if not path.is_file():
         raise InvalidValueError(f"URDF file {str(path)!r} does not exist")
-    full = pin.buildModelFromUrdf(str(path))
+    try:
+        full = pin.buildModelFromUrdf(str(path))
+    except (ValueError, RuntimeError) as exc:  # Pinocchio's parser errors
+        raise InvalidValueError(f"URDF file {str(path)!r} could not be parsed: {str(exc).strip()}") from exc
     names = list(full.names)[1:]
+    if isinstance(lock_joints, str):
+        lock_joints = (lock_joints,)
     unknown = [j for j in lock_joints if j not in names]
     if unknown:
         raise UnknownNameError("joint", unknown[0], names)
     lock_ids = [full.getJointId(j) for j in lock_joints]
     model = pin.buildReducedModel(full, lock_ids, pin.neutral(full)) if lock_ids else full
-    model.gravity = pin.Motion(np.asarray(gravity, dtype=float), np.zeros(3))
-    if q_home is None:
-        q_home = 0.5 * (model.lowerPositionLimit + model.upperPositionLimit)
+    model.gravity = pin.Motion(as_vector(gravity, 3, "gravity"), np.zeros(3))
     return Robot(
         name or path.stem,
         model,
@@ -304,4 +346,5 @@ def from_urdf(
         task_rows,
         q_home,
         limits_source or f"URDF <limit> tags of {path.name}",
+        defaults,
     )

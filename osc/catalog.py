@@ -1,0 +1,48 @@
+"""The named analytic laws: one name -> one law object (what ``--law NAME`` means).
+
+========================== ================================================================
+name                       law
+========================== ================================================================
+a metric of METRICS        :class:`~osc.laws.PointwiseOptimal` with that metric N
+``"khatib_classical"``     :class:`~osc.laws.KhatibClassical` (Khatib 1987, in his notation)
+``"resolved_velocity"``    :class:`~osc.velocity.RateServo` (W = I, computed-torque servo)
+``"qp"``                   :class:`~osc.qp.QPLaw` with the robot's limits and ``metric``
+========================== ================================================================
+
+The metric is one :class:`~osc.metrics.Metric` object from the caller to the law.
+"""
+
+from __future__ import annotations
+
+from robots.errors import UnknownNameError
+
+from .laws import KhatibClassical, PointwiseOptimal
+from .metrics import METRICS, get_metric
+
+ANALYTIC_LAWS = (*METRICS, "khatib_classical", "resolved_velocity", "qp")
+"""Names accepted by :func:`make_law`."""
+
+
+def make_law(name: str, robot, metric="khatib", **options):
+    """The law named ``name`` for ``robot`` (table in the module docstring).
+
+    Args:
+        name: one of :data:`ANALYTIC_LAWS`.
+        robot: :class:`robots.Robot`.
+        metric: the metric of ``"qp"`` (a name of :data:`~osc.metrics.METRICS` or a Metric).
+        options: the law's own options (``"qp"``: ``torque_limit_scale``, ``solver``, ``dt``;
+            ``"resolved_velocity"``: those of :class:`~osc.velocity.RateServo`).
+    """
+    if name in METRICS:
+        return PointwiseOptimal(get_metric(name), **options)
+    if name == "khatib_classical":
+        return KhatibClassical(**options)
+    if name == "resolved_velocity":
+        from .velocity import RateServo
+
+        return RateServo(robot, **options)
+    if name == "qp":
+        from .qp import qp_law
+
+        return qp_law(robot, get_metric(metric), **options)
+    raise UnknownNameError("law", name, ANALYTIC_LAWS)

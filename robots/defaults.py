@@ -1,0 +1,311 @@
+r"""What the toolbox assumes about an arm unless told otherwise: its defaults, kept as data.
+
+A registered arm keeps them in ``robots/<name>/robot.toml`` (home, posture gains, task gains,
+default reference, training region, tuned learner settings). Any other arm gets defaults
+*computed from its model* (:func:`computed`) that are stable by construction:
+
+* **posture gains** of the model-free posture ``u1 = -K_P (q - q_home) - K_D v`` [N m]. Under
+  semi-implicit Euler with step ``dt`` the joint-space loop ``M qdd = -K_P e - K_D v`` is a
+  map ``(e, v) -> (e', v')`` whose modes, for the generalised eigenvalues ``a`` of
+  ``(dt K_D, M)`` and ``b`` of ``(dt^2 K_P, M)`` taken together, are stable for
+  ``0 < a < 2`` and ``0 < b < 4 - 2a`` (Jury's test on ``z^2 - (2 - a - b) z + (1 - a)``).
+  A diagonal ``K_D`` that ignores the off-diagonal terms of ``M`` can break it (a 7-DoF arm
+  with ``kd_i = 0.2 M_ii / dt`` reaches ``a = 2.1``). :func:`computed` therefore scales
+  ``K_D`` and ``K_P`` until the largest ``a`` is at most :data:`DAMPING_MARGIN` and the largest
+  ``b`` at most :data:`STIFFNESS_MARGIN`, checked with the full ``M`` at the home and at
+  :data:`STABILITY_STATES` seeded states within the limits;
+* **home**: the middle of the joint limits unless the task Jacobian is near-singular there
+  (``sigma_min / sigma_max`` < :data:`SINGULAR_RATIO`), then the best-conditioned of seeded
+  candidates near the middle, with a warning that says both ratios;
+* **reference**: a figure-eight around the home task point, its size from the arm's reach
+  (a tenth of the distance from the first joint to the task point, 2 to 15 cm) in the
+  vertical plane across the arm (the plane of the Panda's default figure-eight);
+* **region**: a box around the home task point of four times the reference's amplitudes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+import warnings
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import scipy.linalg
+
+from .checks import as_vector, readonly
+from .errors import InvalidValueError, ModelFileError
+
+CONTROL_DT = 1e-3
+"""Control period [s] the computed posture gains are made stable for (the toolbox's default)."""
+DAMPING_MARGIN = 0.5
+"""Largest admissible ``a = eig(dt K_D, M)`` [-]; the Euler bound is 2 (a margin of 4)."""
+STIFFNESS_MARGIN = 0.1
+"""Largest admissible ``b = eig(dt^2 K_P, M)`` [-]; the bound is ``4 - 2a`` >= 3."""
+STABILITY_STATES = 32
+"""Seeded states within the limits (besides the home) at which the posture gains are checked."""
+SINGULAR_RATIO = 0.05
+"""A home whose task Jacobian has ``sigma_min / sigma_max`` below this is treated as singular."""
+POSTURE_KP, POSTURE_KD = 25.0, 10.0
+"""Target posture gains [N m/rad], [N m s/rad] before the stability scaling (those of the
+registered arms)."""
+TASK_GAINS = (100.0, 20.0)
+"""Task PD ``kp`` [1/s^2], ``kd`` [1/s]: omega_n = 10 rad/s, zeta = 1."""
+
+
+@dataclasses.dataclass(frozen=True)
+class ReferenceSpec:
+    """A figure-eight ``center + a sin(wt) e1 + b sin(2wt) e2`` [m], period [s]; e1, e2 None
+    mean the task's first two axes."""
+
+    center: np.ndarray
+    a: float
+    b: float
+    period: float
+    e1: np.ndarray | None = None
+    e2: np.ndarray | None = None
+
+
+@dataclasses.dataclass(frozen=True)
+class RegionSpec:
+    """Training region: a box of edge lengths ``size`` [m] around ``center`` [m] (task
+    coordinates), speed [m/s] and acceleration [m/s^2] caps."""
+
+    center: np.ndarray
+    size: np.ndarray
+    speed_max: float
+    accel_max: float
+
+
+@dataclasses.dataclass(frozen=True)
+class Posture:
+    """Posture gains ``kp`` [N m/rad], ``kd`` [N m s/rad], each shape (n,), and per-metric
+    stiffness overrides (metric name -> kp)."""
+
+    kp: np.ndarray
+    kd: np.ndarray
+    kp_by_metric: Mapping[str, np.ndarray] = dataclasses.field(default_factory=dict)
+
+    def gains(self, metric=None) -> tuple[np.ndarray, np.ndarray]:
+        """``(kp, kd)`` for ``metric`` (a metric object with a ``name``, a name, or None)."""
+        name = getattr(metric, "name", metric)
+        return self.kp_by_metric.get(name, self.kp), self.kd
+
+
+@dataclasses.dataclass(frozen=True)
+class Defaults:
+    """An arm's defaults (module docstring).
+
+    Attributes:
+        home: home configuration [rad], shape (n,).
+        posture: :class:`Posture`.
+        gains: task PD ``(kp [1/s^2], kd [1/s])``.
+        reference: :class:`ReferenceSpec`.
+        region: :class:`RegionSpec`.
+        learner: tuned learner settings by learner kind (``"osc"``, ``"resolved_velocity"``),
+            plain data for the experiments; empty for a computed arm.
+        source: where they come from (a file, or "computed from the model").
+        stability: ``{"damping": max a, "stiffness": max b}`` of the posture gains at the
+            checked states (module docstring).
+    """
+
+    home: np.ndarray
+    posture: Posture
+    gains: tuple[float, float]
+    reference: ReferenceSpec
+    region: RegionSpec
+    learner: Mapping[str, Mapping] = dataclasses.field(default_factory=dict)
+    source: str = "computed from the model"
+    stability: Mapping[str, float] = dataclasses.field(default_factory=dict)
+
+
+# -- registered arms: robots/<name>/robot.toml -----------------------------------------------------
+def read_table(path: Path) -> dict:
+    """The parsed ``robot.toml`` of a registered arm; a malformed file raises ModelFileError."""
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise ModelFileError(f"{path}: unreadable robot description ({exc})") from exc
+
+
+def from_table(table: Mapping, robot, source: str) -> Defaults:
+    """:class:`Defaults` from the ``[defaults]`` and ``[learner]`` tables of a robot.toml;
+    what the table leaves out is computed (:func:`computed`)."""
+    base = computed(robot, table.get("home", robot.q_home))
+    n, m = robot.nv, robot.m
+    x_home = robot.kinematics(base.home).x
+
+    def vec(val, size, what):
+        if isinstance(val, str) and val == "home":
+            return x_home.copy()
+        return as_vector(np.broadcast_to(np.asarray(val, dtype=float), (size,)), size, f"{source}: {what}")
+
+    p = table.get("posture", {})
+    kp = vec(p.get("kp", base.posture.kp), n, "posture.kp")
+    kd = vec(p.get("kd", base.posture.kd), n, "posture.kd")
+    by_metric = {k: readonly(vec(v, n, f"posture.kp_by_metric.{k}")) for k, v in p.get("kp_by_metric", {}).items()}
+    posture = Posture(readonly(kp), readonly(kd), by_metric)
+    g = table.get("gains", {})
+    gains = (float(g.get("kp", TASK_GAINS[0])), float(g.get("kd", TASK_GAINS[1])))
+    r = table.get("reference")
+    reference = base.reference
+    if r is not None:
+        e1, e2 = r.get("e1"), r.get("e2")
+        reference = ReferenceSpec(
+            readonly(vec(r["center"], m, "reference.center")),
+            float(r["a"]),
+            float(r["b"]),
+            float(r.get("period", 4.0)),
+            None if e1 is None else readonly(vec(e1, m, "reference.e1")),
+            None if e2 is None else readonly(vec(e2, m, "reference.e2")),
+        )
+    g = table.get("region")
+    region = base.region
+    if g is not None:
+        region = RegionSpec(
+            readonly(vec(g["center"], m, "region.center")),
+            readonly(vec(g["size"], m, "region.size")),
+            float(g["speed_max"]),
+            float(g["accel_max"]),
+        )
+    return Defaults(
+        base.home,
+        posture,
+        gains,
+        reference,
+        region,
+        table.get("learner", {}),
+        source,
+        posture_stability(robot, *posture.gains()),
+    )
+
+
+# -- any arm: computed from its model ----------------------------------------------------------------
+def computed(robot, home=None, seed: int = 0) -> Defaults:
+    """Defaults computed from ``robot``'s model (module docstring); ``home`` [rad] if given."""
+    home = choose_home(robot, seed) if home is None else readonly(as_vector(home, robot.nv, "home"))
+    kp, kd = stable_posture_gains(robot, home, seed=seed)
+    snap = robot.kinematics(home)
+    reference = _reference_from_reach(robot, home, snap.x)
+    size = np.full(robot.m, 4.0 * reference.a)
+    region = RegionSpec(readonly(snap.x.copy()), readonly(size), 1.0, 5.0)
+    return Defaults(
+        home,
+        Posture(readonly(kp), readonly(kd)),
+        TASK_GAINS,
+        reference,
+        region,
+        {},
+        "computed from the model",
+        posture_stability(robot, kp, kd, seed=seed),
+    )
+
+
+def _states(robot, home, seed: int, count: int = STABILITY_STATES):
+    rng = np.random.default_rng(seed)
+    yield home
+    for _ in range(count):
+        yield robot.random_state(rng, margin=0.05, speed=0.0)[0]
+
+
+def posture_stability(robot, kp, kd, dt: float = CONTROL_DT, seed: int = 0, home=None) -> dict:
+    """Largest ``a = eig(dt K_D, M)`` and ``b = eig(dt^2 K_P, M)`` [-] over the home and the
+    seeded states (module docstring: stable for ``a < 2``, ``b < 4 - 2a``)."""
+    home = robot.q_home if home is None else home
+    Kd, Kp = np.diag(np.asarray(kd, float)), np.diag(np.asarray(kp, float))
+    a = b = 0.0
+    for q in _states(robot, home, seed):
+        M = robot.kinematics(q).M
+        a = max(a, dt * float(scipy.linalg.eigh(Kd, M, eigvals_only=True)[-1]))
+        b = max(b, dt * dt * float(scipy.linalg.eigh(Kp, M, eigvals_only=True)[-1]))
+    return {"damping": a, "stiffness": b, "dt": dt}
+
+
+def stable_posture_gains(robot, home, dt: float = CONTROL_DT, seed: int = 0):
+    """Posture gains ``(kp, kd)`` [N m/rad], [N m s/rad], shape (n,) each, stable under Euler
+    at ``dt`` with the margins of the module docstring, for the full M.
+
+    Per joint, ``kd_i = min(POSTURE_KD, DAMPING_MARGIN m_i / dt)`` with ``m_i = 1 / (M^-1)_ii``
+    the joint's inertia with the other joints free (the smallest it can feel); then both gains
+    are scaled down (each by its own margin) until the margins hold with the full M at every
+    checked state.
+    """
+    states = list(_states(robot, home, seed))
+    m_eff = np.min([1.0 / np.diag(robot.kinematics(q).Minv) for q in states], axis=0)
+    kd = np.minimum(POSTURE_KD, DAMPING_MARGIN * m_eff / dt)
+    kp = np.minimum(POSTURE_KP, STIFFNESS_MARGIN * m_eff / dt**2)
+    for _ in range(20):
+        s = posture_stability(robot, kp, kd, dt, seed, home)
+        if s["damping"] <= DAMPING_MARGIN and s["stiffness"] <= STIFFNESS_MARGIN:
+            return kp, kd
+        kd = kd * min(1.0, 0.99 * DAMPING_MARGIN / s["damping"])
+        kp = kp * min(1.0, 0.99 * STIFFNESS_MARGIN / s["stiffness"])
+    raise InvalidValueError(f"{robot.name}: no stable posture gains found (last check {s})")
+
+
+def singular_ratio(J) -> float:
+    """``sigma_min / sigma_max`` of a task Jacobian (0 for a rank-deficient one)."""
+    s = np.linalg.svd(np.asarray(J), compute_uv=False)
+    return float(s[-1] / s[0]) if s[0] > 0 else 0.0
+
+
+def choose_home(robot, seed: int = 0, candidates: int = 256) -> np.ndarray:
+    """The middle of the joint limits, or -- if the task Jacobian is near-singular there -- the
+    best-conditioned of ``candidates`` seeded configurations in the central half of the
+    limits (with a warning naming both ratios)."""
+    mid = 0.5 * (robot.q_min + robot.q_max)
+    r_mid = singular_ratio(robot.kinematics(mid).J)
+    if r_mid >= SINGULAR_RATIO:
+        return readonly(mid)
+    rng = np.random.default_rng(seed)
+    span = robot.q_max - robot.q_min
+    best, r_best = mid, r_mid
+    for _ in range(candidates):
+        q = mid + rng.uniform(-0.25, 0.25, robot.nv) * span
+        r = singular_ratio(robot.kinematics(q).J)
+        if r > r_best:
+            best, r_best = q, r
+    warnings.warn(
+        f"{robot.name}: the middle of the joint limits is near-singular for the task "
+        f"(sigma_min/sigma_max = {r_mid:.2g}); home set to the best of {candidates} seeded "
+        f"candidates ({r_best:.2g}): {np.round(best, 4).tolist()} rad",
+        stacklevel=3,
+    )
+    return readonly(best)
+
+
+def _reference_from_reach(robot, home, x_home) -> ReferenceSpec:
+    """A figure-eight around the home task point sized from the reach (module docstring)."""
+    model, data = robot.model, robot.model.createData()
+    pin.framesForwardKinematics(model, data, np.asarray(home))
+    tool = data.oMf[robot.frame_id].translation
+    base = data.oMi[1].translation
+    reach = float(np.linalg.norm(tool - base))
+    a = float(np.clip(0.1 * reach, 0.02, 0.15))
+    rows = robot.task_rows
+    if max(rows) >= 3 or rows != (0, 1, 2):  # planar or pose task: the task's own first two axes
+        return ReferenceSpec(readonly(x_home.copy()), a, a / 2, 4.0)
+    g = np.asarray(model.gravity.linear)
+    up = -g / np.linalg.norm(g) if np.linalg.norm(g) > 0 else np.array([0.0, 0.0, 1.0])
+    radial = (tool - base) - ((tool - base) @ up) * up
+    if np.linalg.norm(radial) < 1e-6:
+        radial = np.eye(3)[int(np.argmin(np.abs(up)))]
+    e1 = np.cross(up, radial)
+    e1 /= np.linalg.norm(e1)
+    return ReferenceSpec(readonly(x_home.copy()), a, a / 2, 4.0, readonly(e1), readonly(up.copy()))
+
+
+def describe(defaults: Defaults) -> dict:
+    """JSON-ready summary (for reports and ``opspace validate``)."""
+    ref = defaults.reference
+    return {
+        "source": defaults.source,
+        "home_rad": defaults.home.tolist(),
+        "posture_kp": defaults.posture.kp.tolist(),
+        "posture_kd": defaults.posture.kd.tolist(),
+        "posture_stability": dict(defaults.stability),
+        "reference": {"center_m": ref.center.tolist(), "a_m": ref.a, "b_m": ref.b, "period_s": ref.period},
+    }

@@ -37,7 +37,7 @@ from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
-from scipy.interpolate import BPoly, CubicSpline
+from scipy.interpolate import BPoly, CubicSpline, PPoly
 
 from robots.checks import as_array
 from robots.errors import InvalidValueError, ModelFileError, NonFiniteError, ShapeError
@@ -102,10 +102,13 @@ class Sampled(Reference):
         self.xdd = ders[1] if len(ders) > 1 else None
         self.m, self.start, self.duration = m, float(t[0]), float(t[-1])
         if ders:
-            self._spline = BPoly.from_derivatives(t, np.stack([x, *ders], axis=1))
+            spline = PPoly.from_bernstein_basis(BPoly.from_derivatives(t, np.stack([x, *ders], axis=1)))
         else:
-            self._spline = CubicSpline(t, x, axis=0)
-        self._d1, self._d2 = self._spline.derivative(1), self._spline.derivative(2)
+            spline = CubicSpline(t, x, axis=0)
+        # x, xd, xdd as one piecewise polynomial with values shape (3, m): one evaluation per step
+        c = [spline.c, spline.derivative(1).c, spline.derivative(2).c]
+        c = [np.concatenate([np.zeros((len(c[0]) - len(ci),) + ci.shape[1:]), ci]) for ci in c]
+        self._spline = PPoly(np.stack(c, axis=2), spline.x)
         self._first = Target(x[0].copy(), np.zeros(m), np.zeros(m))
         self._last = Target(x[-1].copy(), np.zeros(m), np.zeros(m))
 
@@ -113,7 +116,8 @@ class Sampled(Reference):
         if t < self.start or t > self.duration:
             end = self._first if t < self.start else self._last
             return Target(end.x.copy(), end.xd.copy(), end.xdd.copy())
-        return Target(self._spline(t), self._d1(t), self._d2(t))
+        x, xd, xdd = self._spline(t)
+        return Target(x, xd, xdd)
 
     def arrays(self) -> dict:
         """The samples as a dict ``{"t", "x"[, "xd"[, "xdd"]]}`` of arrays (copies)."""
@@ -277,12 +281,12 @@ def _read_csv(path: Path) -> dict:
         raise ModelFileError(f"{path}: empty file; expected a header row such as 't,x,y' and one row per sample")
     header = [h.strip() for h in next(csv.reader([lines[0]]))]
     columns = _csv_columns(path, header)
+    if len(lines) == 1:
+        raise InvalidValueError(f"{path}: t: expected at least {MIN_SAMPLES[0]} samples, got 0")
     try:
         table = np.loadtxt(io.StringIO("\n".join(lines[1:])), delimiter=",", ndmin=2)
     except ValueError as exc:
         raise ModelFileError(f"{path}: expected {len(header)} numbers per row after the header ({exc})") from exc
-    if table.size == 0:
-        raise InvalidValueError(f"{path}: t: expected at least {MIN_SAMPLES[0]} samples, got 0")
     if table.shape[1] != len(header):
         raise ModelFileError(f"{path}: expected {len(header)} columns as in the header, got {table.shape[1]}")
     return {kind: table[:, idx] for kind, idx in columns.items()}

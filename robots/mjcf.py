@@ -6,10 +6,21 @@ written here is read from it, so the two engines simulate the same rigid-body sy
 are not carried over (MuJoCo cannot read the ``.dae`` files of example-robot-data); each body
 gets a thin capsule from its joint to its first child, purely for viewing, with no mass and no
 contacts. No armature, damping, friction, joint limits or contacts unless asked for.
+
+Numbers are written with ``repr(float(x))`` (the shortest string that reads back to the same
+double), so the MJCF carries every bit of the Pinocchio model. What MuJoCo's compiler would
+refuse is checked here first, with the joint it belongs to and what is valid: every moving
+body needs a finite mass > 0 kg and a positive-definite rotational inertia whose principal
+moments satisfy the triangle inequality ``A + B >= C``; every joint a non-zero finite axis.
+:func:`compile_mjcf` wraps whatever else MuJoCo refuses in an
+:class:`~robots.errors.InvalidValueError`.
 """
 
 from __future__ import annotations
 
+import math
+
+import mujoco
 import numpy as np
 import pinocchio as pin
 
@@ -27,6 +38,13 @@ _JOINT_TYPES = {
     "JointModelPrismaticUnaligned": ("slide", None),
 }
 
+MIN_VALUE = 1e-15
+"""MuJoCo's ``mjMINVAL``: the smallest mass [kg] and principal inertia [kg m^2] it accepts."""
+
+UNLIMITED = 1e10
+"""A position limit beyond this magnitude [rad or m] means the joint is unlimited (URDF
+continuous joints come from Pinocchio with limits of about 1.8e308)."""
+
 PAYLOAD_RADIUS = 0.02
 """Radius [m] of the solid sphere that models a payload (its inertia is 2/5 m r^2)."""
 
@@ -40,13 +58,56 @@ def joint_axis(model: pin.Model, jid: int) -> tuple[str, np.ndarray]:
             f"joint {model.names[jid]!r} has type {short}; supported: {', '.join(sorted(_JOINT_TYPES))}"
         )
     kind, axis = _JOINT_TYPES[short]
-    if axis is None:
-        axis = np.asarray(jm.axis, dtype=float).ravel()
+    if axis is None:  # the generic JointModel wrapper does not expose the axis; the concrete one does
+        axis = np.asarray(jm.extract().axis, dtype=float).ravel()
+        norm = float(np.linalg.norm(axis)) if np.all(np.isfinite(axis)) else math.nan
+        if not norm > 1e-9:
+            raise InvalidValueError(
+                f"joint {model.names[jid]!r}: expected a finite non-zero axis, got {axis.tolist()}; "
+                "fix the <axis xyz> of the URDF joint"
+            )
+        axis = axis / norm
     return kind, np.asarray(axis, dtype=float)
 
 
 def _fmt(values) -> str:
     return " ".join(repr(float(v)) for v in np.ravel(values))
+
+
+def check_inertia(inertia: pin.Inertia, label: str) -> None:
+    """Raise :class:`InvalidValueError` unless MuJoCo accepts ``inertia`` for a moving body:
+    finite mass > :data:`MIN_VALUE` [kg], finite symmetric rotational inertia [kg m^2] about
+    the centre of mass with principal moments > :data:`MIN_VALUE` and ``A + B >= C``."""
+    mass, lever, rot = float(inertia.mass), np.asarray(inertia.lever), np.asarray(inertia.inertia)
+    fix = f"{label}: fix the <inertial> of the URDF link"
+    if not (math.isfinite(mass) and mass > MIN_VALUE):
+        raise InvalidValueError(f"{fix}: expected a finite mass > 0 kg, got {mass}")
+    if not (np.all(np.isfinite(lever)) and np.all(np.isfinite(rot))):
+        raise InvalidValueError(f"{fix}: expected a finite centre of mass and inertia, got {lever}, {rot.tolist()}")
+    moments = np.linalg.eigvalsh(0.5 * (rot + rot.T))
+    if moments[0] <= MIN_VALUE:
+        raise InvalidValueError(
+            f"{fix}: expected a positive-definite inertia (principal moments > 0 kg m^2), got moments {moments}"
+        )
+    a, b, c = moments
+    if a + b < c * (1.0 - 1e-9):
+        raise InvalidValueError(
+            f"{fix}: principal moments {moments} kg m^2 violate the triangle inequality A + B >= C "
+            "(no rigid body has them)"
+        )
+
+
+def compile_mjcf(text: str, name: str = "model") -> mujoco.MjModel:
+    """Compile MJCF ``text`` (from :func:`build_mjcf`); MuJoCo's refusal becomes an
+    :class:`InvalidValueError` naming the model and quoting MuJoCo."""
+    try:
+        return mujoco.MjModel.from_xml_string(text)
+    except ValueError as exc:
+        detail = " ".join(str(exc).split())
+        raise InvalidValueError(
+            f"{name}: MuJoCo cannot compile the model generated from the URDF ({detail}); bodies are named "
+            "after their joints as '<joint>_body': check that joint's URDF <inertial>, <axis> and <limit>"
+        ) from exc
 
 
 def _quat(rotation: np.ndarray) -> np.ndarray:
@@ -57,7 +118,7 @@ def _quat(rotation: np.ndarray) -> np.ndarray:
 def _inertial(inertia: pin.Inertia) -> str:
     i = inertia.inertia
     full = (i[0, 0], i[1, 1], i[2, 2], i[0, 1], i[0, 2], i[1, 2])
-    return f'<inertial pos="{_fmt(inertia.lever)}" mass="{inertia.mass!r}" fullinertia="{_fmt(full)}"/>'
+    return f'<inertial pos="{_fmt(inertia.lever)}" mass="{_fmt(inertia.mass)}" fullinertia="{_fmt(full)}"/>'
 
 
 def payload_inertia(mass: float, placement: pin.SE3) -> pin.Inertia:
@@ -97,14 +158,17 @@ def build_mjcf(
             f'quat="{_fmt(_quat(placement.rotation))}">'
         ]
         inner = indent + "  "
-        if joint_limits:
-            lo, hi = model.lowerPositionLimit[model.idx_qs[jid]], model.upperPositionLimit[model.idx_qs[jid]]
-            lim = f' limited="true" range="{lo!r} {hi!r}"'
+        check_inertia(model.inertias[jid], f"body of joint {model.names[jid]!r}")
+        lo, hi = model.lowerPositionLimit[model.idx_qs[jid]], model.upperPositionLimit[model.idx_qs[jid]]
+        if joint_limits and max(abs(lo), abs(hi)) < UNLIMITED:
+            if not lo < hi:
+                raise InvalidValueError(f"joint {model.names[jid]!r}: expected lower < upper limit, got {lo}, {hi}")
+            lim = f' limited="true" range="{_fmt((lo, hi))}"'
         else:
             lim = ' limited="false"'
         lines.append(
             f'{inner}<joint name="{model.names[jid]}" type="{kind}" axis="{_fmt(axis)}" '
-            f'armature="{armature!r}" damping="0" frictionloss="0"{lim}/>'
+            f'armature="{_fmt(armature)}" damping="0" frictionloss="0"{lim}/>'
         )
         lines.append(inner + _inertial(model.inertias[jid]))
         kids = children.get(jid, [])

@@ -259,7 +259,8 @@ def save_reference(path, t, x, xd=None, xdd=None) -> Sampled:
 
 
 def _read_npz(path: Path) -> dict:
-    arrays = load_npz(path, ("t", "x"))
+    # non-finite values are let through to Sampled, so a NaN is a NonFiniteError in either format
+    arrays = load_npz(path, ("t", "x"), kinds=dict.fromkeys(("t", *_KINDS), "real"), nonfinite=("t", *_KINDS))
     unknown = sorted(set(arrays) - {"t", *_KINDS})
     if unknown:
         raise ModelFileError(f"{path}: unknown arrays {unknown}; valid: t, x, xd, xdd")

@@ -14,10 +14,10 @@ How a random reference is kept inside (no rejection loop). For a planar curve
 ``r sqrt(e1_i^2 + e2_i^2)`` (circle of radius r). The amplitude is drawn as a fraction of the
 largest that fits the box, then the centre is drawn where the curve fits. Speed and acceleration
 scale as ``w`` and ``w^2``: for the figure-eight ``||xd|| <= w sqrt(a^2 + 4 b^2)`` (reached at
-``t = 0``) and ``||xdd|| <= w^2 sqrt(a^2 + 16 b^2)``; for the circle ``r w`` and ``r w^2``. The period
-is the drawn one or the shortest the caps allow, whichever is longer. Point-to-point moves go
-between points of the box (convex, so straight moves stay inside), each lasting at least
-:func:`osc.sequences.move_duration`.
+``t = 0``) and ``||xdd|| <= w^2 sqrt(a^2 + 16 b^2)``; for the circle ``r w`` and ``r w^2``. The
+period is the one at which the drawn peak speed is reached, or longer where the acceleration cap
+needs it. Point-to-point moves go between points of the box (convex, so straight moves stay
+inside), each lasting at least :func:`osc.sequences.move_duration`.
 """
 
 from __future__ import annotations
@@ -70,7 +70,8 @@ class Region:
             raise ShapeError(f"center: expected shape (m,), got {c.shape}")
         m = len(c)
         self.center = readonly(as_vector(c, m, "center"))
-        self.size = readonly(as_vector(np.broadcast_to(np.asarray(size, dtype=float), (m,)), m, "size"))
+        size = np.full(m, float(size)) if np.ndim(size) == 0 else size
+        self.size = readonly(as_vector(size, m, "size"))
         if np.any(self.size <= 0):
             raise InvalidValueError(f"size: expected edge lengths > 0 m, got {self.size.tolist()}")
         for name, cap, unit in (("speed_max", speed_max, "m/s"), ("accel_max", accel_max, "m/s^2")):
@@ -85,6 +86,12 @@ class Region:
             if not np.allclose(P @ P.T, np.eye(2), atol=1e-9):
                 raise InvalidValueError(f"plane: expected two orthonormal rows, got P P^T = {np.round(P @ P.T, 6)}")
             self.plane = readonly(P)
+
+    @classmethod
+    def of(cls, robot, plane=None) -> Region:
+        """The training region in ``robot.defaults.region`` (its data, or computed from its model)."""
+        spec = robot.defaults.region
+        return cls(spec.center, spec.size, spec.speed_max, spec.accel_max, plane)
 
     def contains(self, x, tol: float = 1e-9):
         """Whether ``x`` [m] (shape (m,), or (K, m) for K points) is in the box grown by ``tol`` [m]:
@@ -169,9 +176,10 @@ def random_references(
     n: int,
     seed=None,
     kinds=KINDS,
-    period_range=(2.0, 8.0),
+    speed_range=(0.3, 1.0),
     size_range=(0.3, 0.95),
     moves=(2, 4),
+    period_min: float = 1.0,
 ) -> list[Reference]:
     """``n`` seeded random references inside ``region`` and under its caps, by construction.
 
@@ -181,14 +189,16 @@ def random_references(
         seed: an int seed or a ``numpy.random.Generator``.
         kinds: the kinds drawn from (uniformly): ``"circle"``, ``"figure8"``, ``"point"`` (chained
             minimum-jerk point-to-point moves, a :class:`~osc.sequences.Waypoints`).
-        period_range: (low, high) of the drawn period [s] (moves: half of it per move); lengthened
-            where the caps need it.
+        speed_range: (low, high) of the drawn peak speed as a fraction of ``speed_max``; the period
+            (or each move's duration) follows from it, lengthened where the acceleration cap or
+            ``period_min`` needs it.
         size_range: (low, high) of the drawn amplitude as a fraction of the largest that fits.
         moves: (low, high) number of point-to-point moves of a ``"point"`` reference.
+        period_min: shortest period [s] of a curve (half of it: of a move).
 
     Returns: a list of :class:`~osc.references.Reference` (Circle, FigureEight or Waypoints).
     """
-    return [d.reference for d in _draw_many(region, n, seed, kinds, period_range, size_range, moves)]
+    return [d.reference for d in _draw_many(region, n, seed, kinds, speed_range, size_range, moves, period_min)]
 
 
 def random_curriculum(
@@ -212,11 +222,11 @@ def random_curriculum(
     # play whole periods (or hold past the end) for at least a ramp: a clipped ramp would break the bound
     lengths = [
         math.ceil(ramp / h) * h if math.isfinite(r.period) else max(h, ramp)
-        for r, h, ramp in ((r, horizon(r), ramp) for r, ramp in zip(refs, ramps))
+        for r, h, ramp in ((r, horizon(r), ramp) for r, ramp in zip(refs, ramps, strict=True))
     ]
     points = [] if start is None else [_inside(region, start)]
     joints = []
-    for r, L in zip(refs, lengths):
+    for r, L in zip(refs, lengths, strict=True):
         if points:
             joints.append((points[-1], r.at(0.0).x))
         points.append(r.at(L).x)
@@ -229,8 +239,8 @@ def _inside(region: Region, x) -> np.ndarray:
     """``x`` [m] shape (m,) if it is inside ``region``, else :class:`InvalidValueError`."""
     x = as_vector(x, region.m, "x")
     if not region.contains(x):
-        raise InvalidValueError(f"x: expected a point inside the region {region.lo.tolist()} .. {region.hi.tolist()} m, "
-                                f"got {x.tolist()} m")  # fmt: skip
+        box = f"{region.lo.tolist()} .. {region.hi.tolist()} m"
+        raise InvalidValueError(f"x: expected a point inside the region {box}, got {x.tolist()} m")
     return x
 
 
@@ -266,7 +276,9 @@ def fit_named(region: Region, kind: str, period: float = 4.0, fill: float = 0.9,
 # -- construction ----------------------------------------------------------------------------------
 
 
-def _draw_many(region, n, seed, kinds=KINDS, period_range=(2.0, 8.0), size_range=(0.3, 0.95), moves=(2, 4)):
+def _draw_many(
+    region, n, seed, kinds=KINDS, speed_range=(0.3, 1.0), size_range=(0.3, 0.95), moves=(2, 4), period_min=1.0
+):
     if not (isinstance(n, (int, np.integer)) and n >= 0):
         raise InvalidValueError(f"n: expected an integer >= 0, got {n!r}")
     for kind in kinds:
@@ -274,7 +286,9 @@ def _draw_many(region, n, seed, kinds=KINDS, period_range=(2.0, 8.0), size_range
             raise UnknownNameError("reference kind", kind, KINDS)
     if region.m < 2 and set(kinds) - {"point"}:
         raise InvalidValueError(f"kinds: a task of dimension m = {region.m} admits only 'point', got {list(kinds)}")
-    lo_T, hi_T = _range(period_range, "period_range", upper=math.inf)
+    lo_v, hi_v = _range(speed_range, "speed_range", upper=1.0)
+    if not (math.isfinite(period_min) and period_min > 0):
+        raise InvalidValueError(f"period_min: expected a finite value > 0 s, got {period_min}")
     lo_s, hi_s = _range(size_range, "size_range", upper=1.0)
     lo_k, hi_k = int(moves[0]), int(moves[1])
     if not 1 <= lo_k <= hi_k:
@@ -284,13 +298,13 @@ def _draw_many(region, n, seed, kinds=KINDS, period_range=(2.0, 8.0), size_range
     out = []
     for _ in range(n):
         kind = kinds[int(rng.integers(len(kinds)))]
-        T = float(rng.uniform(lo_T, hi_T))
+        speed = float(rng.uniform(lo_v, hi_v)) * region.speed_max
         fill = float(rng.uniform(lo_s, hi_s))
         if kind == "point":
-            out.append(_waypoints(region, rng, int(rng.integers(lo_k, hi_k + 1)), fill, T))
+            out.append(_waypoints(region, rng, int(rng.integers(lo_k, hi_k + 1)), fill, period_min, speed))
             continue
         e1, e2 = _random_plane(region, rng)
-        out.append(_shape(region, kind, e1, e2, fill, None, T, rng))
+        out.append(_shape(region, kind, e1, e2, fill, None, period_min, rng, speed))
     return out
 
 
@@ -313,14 +327,16 @@ def _random_plane(region: Region, rng) -> tuple[np.ndarray, np.ndarray]:
     return Q[:, 0].copy(), Q[:, 1].copy()
 
 
-def _shape(region, kind, e1, e2, fill, center, period, rng=None) -> _Drawn:
+def _shape(region, kind, e1, e2, fill, center, period, rng=None, speed=None) -> _Drawn:
     """A circle, figure-eight or move in plane (e1, e2), ``fill`` of the largest that fits, centred
-    at ``center`` or (None) at a random place where it fits, slowed to the caps."""
+    at ``center`` or (None) at a random place where it fits, at ``period`` [s] or slowed to the
+    acceleration cap and to ``speed`` [m/s] (default: the speed cap)."""
+    speed = region.speed_max if speed is None else speed
     if kind == "point":
         reach = float(np.min(region.half[np.abs(e1) > 0] / np.abs(e1[np.abs(e1) > 0])))
         c = region.center if center is None else center
         d = fill * reach
-        T = max(period / 2, move_duration(d, region.speed_max, region.accel_max))
+        T = max(period / 2, move_duration(d, speed, region.accel_max))
         return _Drawn(MinimumJerk(c, c + d * e1, T), MJ_SPEED * d / T, MJ_ACCEL * d / T**2)
     beta = 0.5 if rng is None or kind == "circle" else float(rng.uniform(0.3, 0.7))
     if kind == "circle":
@@ -336,7 +352,7 @@ def _shape(region, kind, e1, e2, fill, center, period, rng=None) -> _Drawn:
         g = region.center + rng.uniform(-1.0, 1.0, region.m) * np.maximum(region.half - extent, 0.0)
     else:
         g = np.asarray(center, dtype=float)
-    w = min(2 * np.pi / period, region.speed_max / (a * v1), math.sqrt(region.accel_max / (a * a1)))
+    w = min(2 * np.pi / period, speed / (a * v1), math.sqrt(region.accel_max / (a * a1)))
     T = 2 * np.pi / w
     if kind == "circle":
         ref = Circle(g + a * e2, a, a, T, e1, e2)  # Circle starts at its `center`, a radius off its middle
@@ -345,11 +361,12 @@ def _shape(region, kind, e1, e2, fill, center, period, rng=None) -> _Drawn:
     return _Drawn(ref, a * w * v1, a * w**2 * a1)
 
 
-def _waypoints(region: Region, rng, k: int, fill: float, period: float) -> _Drawn:
-    """``k`` chained moves between random points of the box shrunk to ``fill`` about its centre."""
+def _waypoints(region: Region, rng, k: int, fill: float, period: float, speed: float) -> _Drawn:
+    """``k`` chained moves between random points of the box shrunk to ``fill`` about its centre,
+    each at least ``period / 2`` [s] long and at most ``speed`` [m/s] fast."""
     pts = region.center + fill * region.half * rng.uniform(-1.0, 1.0, (k + 1, region.m))
     dist = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-    T = np.array([max(period / 2, move_duration(d, region.speed_max, region.accel_max)) for d in dist])
+    T = np.array([max(period / 2, move_duration(d, speed, region.accel_max)) for d in dist])
     return _Drawn(Waypoints(pts, T), float(np.max(MJ_SPEED * dist / T)), float(np.max(MJ_ACCEL * dist / T**2)))
 
 

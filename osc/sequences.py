@@ -68,7 +68,7 @@ class Waypoints(Reference):
             raise InvalidValueError(f"points: expected shape (P, m) with P >= 2, got {pts.shape}")
         pts = as_array(pts, pts.shape, "points")
         P = len(pts)
-        T = as_array(np.broadcast_to(np.asarray(durations, dtype=float), (P - 1,)), (P - 1,), "durations")
+        T = as_array(np.full(P - 1, float(durations)) if np.ndim(durations) == 0 else durations, (P - 1,), "durations")
         if np.any(T <= 0):
             raise InvalidValueError(f"durations: expected values > 0 s, got {T.tolist()}")
         pts.flags.writeable = False
@@ -141,7 +141,7 @@ class Curriculum(Reference):
         moves_T = _per_item(transition_s, n_moves, "transition_s")
         lengths = [horizon(r) for r in refs] if durations is None else _per_item(durations, n, "durations")
         ramps = _per_item(np.atleast_1d(transition_s)[0] if ramp_s is None else ramp_s, n, "ramp_s")
-        warped = [_Warped(r, L, T) for r, L, T in zip(refs, lengths, ramps)]
+        warped = [_Warped(r, L, T) for r, L, T in zip(refs, lengths, ramps, strict=True)]
         firsts = [w.at(0.0).x for w in warped]
         m = len(firsts[0])
         for k, x0 in enumerate(firsts):

@@ -168,5 +168,11 @@ def test_bad_files_and_npz_contents(tmp_path):
     np.savez(tmp_path / "t2d.npz", t=np.zeros((5, 1)), x=np.zeros((5, 2)))
     with pytest.raises(ShapeError, match="t: expected shape \\(K,\\)"):
         load_reference(tmp_path / "t2d.npz")
+    np.savez(tmp_path / "nan.npz", t=t, x=np.c_[t, np.full(5, np.nan)])
+    with pytest.raises(NonFiniteError, match="x: expected finite values"):
+        load_reference(tmp_path / "nan.npz")
+    np.savez(tmp_path / "text.npz", t=t, x=np.array(["a"] * 5))
+    with pytest.raises(ModelFileError, match="dtype"):
+        load_reference(tmp_path / "text.npz")
     with pytest.raises(InvalidValueError, match="suffix"):
         save_reference(tmp_path / "p.txt", t, np.zeros((5, 2)))

@@ -1,0 +1,219 @@
+"""Motor-skill experiments: tasks on the Panda, rollouts and seeds in worker processes, curves,
+plots and videos.
+
+``python -m opspace.skills_runner TASK [--budget N] [--workers W]`` runs the comparison of the
+benchmark (ball-in-a-cup: PoWER over 10 seeds, eRWR, eNAC and FD over 5; T-ball: eNAC, FD,
+REINFORCE and GPOMDP over 5) and writes ``bench/skills_<task>.json`` and ``.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from robots.files import save_text_atomic
+
+TASKS = ("ball_in_cup", "tball")
+BENCH = Path(__file__).resolve().parents[1] / "bench"
+COMPARISON = {
+    "ball_in_cup": {"budget": 200, "methods": {"power": 10, "erwr": 5, "enac": 5, "fd": 5}},
+    "tball": {"budget": 500, "methods": {"enac": 5, "fd": 5, "reinforce": 5, "gpomdp": 5}},
+}
+"""The benchmark: per task the rollout budget and the seeds of each method."""
+
+
+def make_task(name: str, robot=None):
+    """The skill ``name`` (one of :data:`TASKS`) on the Panda (or ``robot``), default settings."""
+    import robots
+    from learning.skills import make_ball_in_cup
+    from learning.skills.tball import make_tball
+    from robots.errors import UnknownNameError
+
+    if name not in TASKS:
+        raise UnknownNameError("skill task", name, TASKS)
+    robot = robots.load("panda") if robot is None else robot
+    return make_ball_in_cup(robot) if name == "ball_in_cup" else make_tball(robot)
+
+
+# -- worker processes ----------------------------------------------------------------------
+_WORKER: dict = {}
+
+
+def _init_worker(task_name: str) -> None:
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    _WORKER["task"] = make_task(task_name)
+
+
+def _rollout(reference):
+    return _WORKER["task"].run_reference(reference)
+
+
+def _learn(job):
+    from learning.skills.learn import learn
+
+    method, seed, budget, eval_every = job
+    return learn(_WORKER["task"], method, budget, seed=seed, eval_every=eval_every)
+
+
+class PoolRunner:
+    """``task.runner`` executing a batch of references in ``workers`` processes (each builds the
+    scene once). Use as a context manager; ``workers <= 1`` runs in this process."""
+
+    def __init__(self, task_name: str, workers: int) -> None:
+        pool = workers > 1
+        self.pool = ProcessPoolExecutor(workers, initializer=_init_worker, initargs=(task_name,)) if pool else None
+
+    def __call__(self, references):
+        return list(self.pool.map(_rollout, references))
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        if self.pool is not None:
+            self.pool.shutdown()
+
+
+def run_comparison(task_name: str, budget: int | None = None, workers: int = 2, methods=None, eval_every=None):
+    """Every (method, seed) of :data:`COMPARISON` for ``task_name``; jobs run in ``workers``
+    processes. Returns ``{method: [Curve per seed]}``."""
+    spec = COMPARISON[task_name]
+    budget = int(budget or spec["budget"])
+    eval_every = int(eval_every or max(budget // 20, 1))
+    methods = spec["methods"] if methods is None else {m: spec["methods"].get(m, 5) for m in methods}
+    jobs = [(m, s, budget, eval_every) for m, n in methods.items() for s in range(n)]
+    with ProcessPoolExecutor(max(workers, 1), initializer=_init_worker, initargs=(task_name,)) as pool:
+        results = list(pool.map(_learn, jobs))
+    out: dict = {}
+    for (m, _, _, _), curve in zip(jobs, results, strict=True):
+        out.setdefault(m, []).append(curve)
+    return out
+
+
+# -- reports -------------------------------------------------------------------------------
+def curve_report(curve) -> dict:
+    """The JSON keys of one run."""
+    return {
+        "task": curve.task,
+        "method": curve.method,
+        "seed": curve.seed,
+        "first_success_rollout": curve.first_success_rollout,
+        "success_rate_final": curve.success_rate_final(),
+        "initial_return": curve.initial_return,
+        "final_return": curve.final_return,
+        "rollout_s": curve.rollout_s,
+        "wall_s": curve.wall_s,
+        "curve_rollouts": curve.rollouts,
+        "curve_returns": curve.returns,
+        "curve_successes": curve.successes.astype(int),
+        "explored_returns": curve.explored_returns,
+    }
+
+
+def first_reliable(curve, level: float = 0.9, window: int = 3) -> int | None:
+    """Rollouts until the mean policy succeeded in ``window`` consecutive evaluations (rate >= level)."""
+    s = curve.successes.astype(float)
+    for k in range(len(s) - window + 1):
+        if s[k : k + window].mean() >= level:
+            return int(curve.rollouts[k])
+    return None
+
+
+def summary(curves: dict) -> dict:
+    """Per method, over seeds: first success (mean, worst, how many seeds), final success rate,
+    initial and final return (mean, worst), rollouts to reliable success."""
+    out = {}
+    for method, runs in curves.items():
+        first = [c.first_success_rollout for c in runs]
+        got = [f for f in first if f is not None]
+        reliable = [first_reliable(c) for c in runs]
+        rel = [r for r in reliable if r is not None]
+        final = [c.final_return for c in runs]
+        out[method] = {
+            "seeds": len(runs),
+            "first_success_mean": float(np.mean(got)) if got else None,
+            "first_success_worst": int(max(got)) if got else None,
+            "seeds_with_success": len(got),
+            "seeds_first_success_within_100": sum(f <= 100 for f in got),
+            "final_success_seeds": int(sum(bool(c.successes[-1]) for c in runs)),
+            "success_rate_final_mean": float(np.mean([c.success_rate_final() for c in runs])),
+            "reliable_rollouts_mean": float(np.mean(rel)) if rel else None,
+            "reliable_rollouts_worst": int(max(rel)) if rel else None,
+            "seeds_reliable": len(rel),
+            "initial_return": float(np.mean([c.initial_return for c in runs])),
+            "final_return_mean": float(np.mean(final)),
+            "final_return_worst": float(np.min(final)),
+            "rollout_s": float(np.mean([c.rollout_s for c in runs])),
+        }
+    return out
+
+
+def plot_curves(curves: dict, path, title: str = "") -> None:
+    """Return and success rate of the mean policy against rollouts: per method the mean over
+    seeds with the min-max band (return) and the fraction of seeds succeeding."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax_r, ax_s) = plt.subplots(1, 2, figsize=(10, 4))
+    for method, runs in curves.items():
+        x = runs[0].rollouts
+        y = np.array([c.returns for c in runs])
+        s = np.array([c.successes for c in runs], dtype=float)
+        label = f"{method} ({len(runs)} seeds)"
+        (line,) = ax_r.plot(x, y.mean(axis=0), label=label)
+        ax_r.fill_between(x, y.min(axis=0), y.max(axis=0), color=line.get_color(), alpha=0.15, lw=0)
+        ax_s.plot(x, s.mean(axis=0), color=line.get_color(), label=label)
+    ax_r.set_xlabel("rollouts")
+    ax_r.set_ylabel("return of the mean policy")
+    ax_s.set_xlabel("rollouts")
+    ax_s.set_ylabel("fraction of seeds whose mean policy succeeds")
+    ax_s.set_ylim(-0.05, 1.05)
+    for ax in (ax_r, ax_s):
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def record_video(task, theta, path, fps: int = 30, width: int = 480, height: int = 360) -> dict:
+    """Run the mean policy ``theta`` once and write the video (GIF) to ``path``; returns its outcome."""
+    from robots.render import record
+
+    traj = task.integrate(np.asarray(theta, dtype=float)[None])
+    rec, outcome = task.run_record(task.references(traj)[0])
+    scene = task._scene[0]
+    record(path, scene.model, rec.qpos, rec.t, robot=task.robot, fps=fps, width=width, height=height)
+    return outcome
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("task", choices=TASKS)
+    p.add_argument("--budget", type=int)
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--methods", nargs="*")
+    args = p.parse_args(argv)
+    curves = run_comparison(args.task, args.budget, args.workers, args.methods)
+    stem = BENCH / f"skills_{args.task}"
+    report = {"summary": summary(curves), "runs": {m: [curve_report(c) for c in cs] for m, cs in curves.items()}}
+    from .cli import _to_builtin
+
+    text = json.dumps(report, indent=1, sort_keys=True, default=_to_builtin)
+    save_text_atomic(stem.with_suffix(".json"), text + "\n")
+    plot_curves(curves, stem.with_suffix(".png"), title=f"{args.task} on the Panda")
+    print(json.dumps(report["summary"], indent=1, default=_to_builtin))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -74,7 +74,7 @@ def plot_region(
     ax.set_ylabel("y [m]")
     if m == 3:
         ax.set_zlabel("z [m]")
-        ax.set_box_aspect(region.size)  # metres equal on every axis
+        ax.set_box_aspect(region.size.copy())  # metres equal on every axis (matplotlib writes into it)
     else:
         ax.set_aspect("equal", adjustable="datalim")
     ax.set_title(

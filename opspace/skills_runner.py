@@ -185,14 +185,37 @@ def plot_curves(curves: dict, path, title: str = "") -> None:
     plt.close(fig)
 
 
-def record_video(task, theta, path, fps: int = 30, width: int = 480, height: int = 360) -> dict:
-    """Run the mean policy ``theta`` once and write the video (GIF) to ``path``; returns its outcome."""
+def _render(model_xml: str, qpos, t, path, fps, width, height) -> int:
+    import mujoco
+
     from robots.render import record
+
+    return record(path, mujoco.MjModel.from_xml_string(model_xml), qpos, t, fps=fps, width=width, height=height)
+
+
+def record_video(task, theta, path, fps: int = 30, width: int = 480, height: int = 360):
+    """Run the mean policy ``theta`` once and write the video (GIF, or MP4 with imageio) to
+    ``path``, the Panda drawn with its STL meshes; returns the rollout's outcome.
+
+    Rendering needs ``MUJOCO_GL=egl`` before ``mujoco`` is imported; if this process has no
+    context, the frames are rendered in a fresh process started with it."""
+    import multiprocessing
+
+    import robots
+    from robots.errors import SimulationError
+    from robots.render import with_meshes
 
     traj = task.integrate(np.asarray(theta, dtype=float)[None])
     rec, outcome = task.run_record(task.references(traj)[0])
-    scene = task._scene[0]
-    record(path, scene.model, rec.qpos, rec.t, robot=task.robot, fps=fps, width=width, height=height)
+    urdf = robots.example_robot_data_urdf("panda_description/urdf/panda.urdf")
+    xml = with_meshes(task.robot, task.scene_mjcf(), urdf)
+    job = (xml, rec.qpos, rec.t, str(path), fps, width, height)
+    try:
+        _render(*job)
+    except SimulationError:
+        os.environ["MUJOCO_GL"] = "egl"  # inherited by the spawned process only
+        with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+            pool.submit(_render, *job).result()
     return outcome
 
 

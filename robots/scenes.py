@@ -136,13 +136,18 @@ def _sub(parent: ET.Element, xml: str) -> ET.Element:
     return child
 
 
-def ball_in_cup(robot, scene: BallInCup = BallInCup()) -> str:
+def ball_in_cup(robot, scene: BallInCup = BallInCup(), untethered_at=None) -> str:
     """MJCF text of ``robot`` with a cup, a string and a ball (see :class:`BallInCup`).
 
     The cup body ``cup`` hangs in the task frame's body at ``handle`` along the task frame's x
     axis, its axis along the task frame's -z axis; site ``cup_rim`` marks the centre of its
     opening and ``string_anchor`` the string's attachment (outside the cup, below its bottom).
-    Bodies ``string_1..n``; the ball ``ball`` (geom ``ball``) is on the last link.
+    Bodies ``string_1..n``; the ball (geom and site ``ball``) is on the last link.
+
+    Args:
+        untethered_at: instead of the string, a free ball (body ``ball``) at this position
+            [m], shape (3,), in the world frame: the scene's checks (free fall, a ball dropped
+            into the cup or beside it).
     """
     s = scene
     _positive(string_length=s.string_length, string_mass=s.string_mass, ball_radius=s.ball_radius,
@@ -179,6 +184,13 @@ def ball_in_cup(robot, scene: BallInCup = BallInCup()) -> str:
     _sub(cup, f'<site name="cup_rim" pos="0 0 {s.cup_depth}" size="0.005"/>')
     anchor_z = -s.cup_wall - 0.005
     _sub(cup, f'<site name="string_anchor" pos="0 0 {anchor_z}" size="0.004"/>')
+    if untethered_at is not None:
+        ball = _sub(world, f'<body name="ball" pos="{_fmt(untethered_at)}"/>')
+        _sub(ball, '<freejoint name="ball"/>')
+        _sub(ball, f'<geom name="ball" type="sphere" size="{s.ball_radius}" mass="{s.ball_mass}" {_BALL_BITS} '
+                   f'solref="{STIFF_SOLREF}" rgba="0.2 0.4 0.9 1"/>')  # fmt: skip
+        _sub(ball, '<site name="ball" size="0.003"/>')
+        return ET.tostring(root, encoding="unicode")
     # the string hangs from the anchor along -z_cup (straight down when the cup is upright)
     link = s.link_length
     link_mass = s.string_mass / int(s.n_links)
@@ -193,18 +205,6 @@ def ball_in_cup(robot, scene: BallInCup = BallInCup()) -> str:
     _sub(parent, f'<geom name="ball" type="sphere" pos="0 0 {-link:.10g}" size="{s.ball_radius}" '
                  f'mass="{s.ball_mass}" {_BALL_BITS} solref="{STIFF_SOLREF}" rgba="0.2 0.4 0.9 1"/>')  # fmt: skip
     _sub(parent, f'<site name="ball" pos="0 0 {-link:.10g}" size="0.003"/>')
-    return ET.tostring(root, encoding="unicode")
-
-
-def free_ball(robot, radius: float, mass: float, height: float = 0.0) -> str:
-    """MJCF of ``robot`` with contacts on and one free ball (body and geom ``ball``) at
-    ``(0, 0, height)`` [m] and a floor at z = 0: the free-fall oracle of a scene's ball."""
-    _positive(radius=radius, mass=mass)
-    root, world, _ = _arm_tree(robot)
-    _sub(world, f'<geom name="floor" type="plane" size="3 3 0.1" {_SOLID_BITS} rgba="0.5 0.55 0.5 1"/>')
-    ball = _sub(world, f'<body name="ball" pos="0 0 {height}"/>')
-    _sub(ball, '<freejoint name="ball"/>')
-    _sub(ball, f'<geom name="ball" type="sphere" size="{radius}" mass="{mass}" {_BALL_BITS}/>')
     return ET.tostring(root, encoding="unicode")
 
 

@@ -188,9 +188,12 @@ class BallInCupTask(SkillTask):
     def success(self, outcome: Outcome) -> bool:
         return outcome.caught
 
+    def scene_mjcf(self) -> str:
+        return ball_in_cup(self.robot, self.geometry)
+
     def build(self):
         controller = self.robot.with_payload(self.payload) if self.payload > 0 else self.robot
-        scene = SceneEpisode(self.robot, ball_in_cup(self.robot, self.geometry), self.gains, controller, 5)
+        scene = SceneEpisode(self.robot, self.scene_mjcf(), self.gains, controller, 5)
         return scene, ball_probe(scene)
 
     def simulate(self, scene_and_probe, q_d, qd_d, qdd_d) -> tuple[Record, Outcome]:

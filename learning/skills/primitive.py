@@ -87,8 +87,15 @@ class SkillTask(PrimitiveTask):
         return [(traj.y[e], traj.yd[e], traj.ydd[e]) for e in range(traj.y.shape[0])]
 
     # -- execution ---------------------------------------------------------------------------
+    def positive_rewards(self, rewards: np.ndarray) -> np.ndarray:
+        """Per-step rewards (E, H) made non-negative for the EM methods; by default unchanged
+        (a task whose returns can be negative overrides it)."""
+        return rewards
+
     def execute(self, policy, params, rng, positive=False):
         samples, rewards = super().execute(policy, params, rng, positive)
+        if positive:
+            rewards = self.positive_rewards(rewards)
         if samples.features is not None:  # d u / d theta = basis / c: the features of the scaled theta
             scale = np.tile(1.0 / self.dmp.centres_widths()[0], self.dmp.n_dofs)
             samples = Samples(samples.params, samples.variance, samples.features * scale[:, None], samples.actions)
@@ -98,8 +105,12 @@ class SkillTask(PrimitiveTask):
         """Whether a rollout's outcome achieved the skill."""
         raise NotImplementedError
 
+    def scene_mjcf(self) -> str:
+        """The scene's MJCF text."""
+        raise NotImplementedError
+
     def build(self):
-        """The scene (compiled once per process)."""
+        """The scene (compiled once per process) and what :meth:`simulate` needs with it."""
         raise NotImplementedError
 
     def simulate(self, scene, q_d, qd_d, qdd_d):

@@ -118,8 +118,11 @@ class TBallTask(SkillTask):
     demo: Stroke = field(default_factory=Stroke)
     flight: float = 0.8
 
+    def scene_mjcf(self) -> str:
+        return tball(self.robot, self.geometry)
+
     def build(self):
-        scene = SceneEpisode(self.robot, tball(self.robot, self.geometry), self.gains, None, 10)
+        scene = SceneEpisode(self.robot, self.scene_mjcf(), self.gains, None, 10)
         ball = scene.id("body", "ball")
         tee_top = self.geometry.tee[2]
         floor = self.geometry.ball_radius + 2e-3
@@ -171,6 +174,13 @@ class TBallTask(SkillTask):
         n_full = min(len(trace) // sub, self.horizon)
         out[:n_full] = trace[: n_full * sub].reshape(n_full, sub).sum(axis=1)
         out[-1] += trace[n_full * sub :].sum()
+        return out
+
+    def positive_rewards(self, rewards: np.ndarray) -> np.ndarray:
+        """For PoWER and eRWR: the return ``R <= 0`` as ``exp(R)`` at the last step (the
+        transformation of returns into improper probabilities, Dayan & Hinton 1997)."""
+        out = np.zeros_like(rewards)
+        out[:, -1] = np.exp(rewards.sum(axis=1))
         return out
 
     def success(self, outcome: Flight) -> bool:

@@ -1,0 +1,63 @@
+"""``opspace skill``: learn a motor skill on the Panda (ball-in-a-cup, T-ball) from an imitation
+start with one method of the policy-search family; JSON report, learning curve, video."""
+
+from __future__ import annotations
+
+import os
+import sys
+
+from learning.policy_search import METHODS
+
+from ..cli import print_json
+from ..skills_runner import TASKS
+
+NAME = "skill"
+HELP = "learn ball-in-a-cup or T-ball on the Panda from an imitation start (PoWER, eRWR, eNAC, FD, ...)"
+
+
+def add_arguments(p) -> None:
+    p.add_argument("--task", choices=TASKS, default="ball_in_cup", help="skill (default ball_in_cup)")
+    p.add_argument("--method", choices=METHODS, default="power", help="update rule (default power)")
+    p.add_argument("--rollouts", type=int, default=200, help="exploration rollouts (default 200)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--eval-every", type=int, default=10, help="rollouts between evaluations of the mean policy")
+    p.add_argument("--workers", type=int, default=1, help="processes for the rollouts of a batch (default 1)")
+    p.add_argument("--json", action="store_true", help="print the JSON report (otherwise a summary)")
+    p.add_argument("--plot", metavar="FILE.png", help="save the learning curve (return and success vs rollouts)")
+    p.add_argument("--video", metavar="FILE.gif", help="render the learned skill (.gif, or .mp4 with imageio)")
+    p.add_argument("--video-start", metavar="FILE.gif", help="render the imitation start (the demonstration)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+
+
+def run(args) -> int:
+    from tqdm import tqdm
+
+    from learning.skills.learn import learn
+
+    from ..skills_runner import PoolRunner, curve_report, make_task, plot_curves, record_video
+
+    task = make_task(args.task)
+    with PoolRunner(args.task, args.workers) as runner, tqdm(
+        total=args.rollouts, desc=f"{args.task}/{args.method}", file=sys.stderr, disable=args.no_progress
+    ) as bar:  # fmt: skip
+        if args.workers > 1:
+            task.runner = runner
+        curve = learn(task, args.method, args.rollouts, seed=args.seed, eval_every=args.eval_every,
+                      progress=bar.update)  # fmt: skip
+        task.runner = None
+    report = curve_report(curve)
+    if args.plot:
+        plot_curves({args.method: [curve]}, args.plot, title=f"{args.task}, seed {args.seed}")
+    for path, theta, key in ((args.video_start, task.theta0, "video_start"), (args.video, curve.theta, "video")):
+        if path:
+            os.environ.setdefault("MUJOCO_GL", "egl")
+            outcome = record_video(task, theta, path)
+            report[key] = {"file": path, "success": task.success(outcome), "return": outcome.ret}
+    if args.json:
+        print_json(report)
+    else:
+        first = report["first_success_rollout"]
+        print(f"{args.task}/{args.method} seed {args.seed}: return {report['initial_return']:.3f} -> "
+              f"{report['final_return']:.3f}, first success at rollout {first}, final success rate "
+              f"{report['success_rate_final']:.2f} ({report['wall_s']:.0f} s, {report['rollout_s']:.2f} s/rollout)")  # fmt: skip
+    return 0

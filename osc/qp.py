@@ -16,28 +16,67 @@ so this law *is* the analytic law until a limit binds.
 Joint limits as acceleration bounds (:func:`joint_acceleration_bounds`)
 ----------------------------------------------------------------------
 
-The plant integrates semi-implicit Euler over a step ``T`` [s] (MuJoCo's default, and what the
-control period ``dt`` amounts to): ``v' = v + a T``, ``q' = q + v' T``. A state is *viable* for
-the upper position limit when the joint can still stop before it with the deceleration
-``D`` [rad/s^2] that is available: ``v' <= 0`` or ``v'^2 <= 2 D (q_max - q')``. Substituting
-``q' = q + v' T`` and solving the quadratic in ``v'`` gives the largest viable next velocity
+The formulation is the discrete-time viability constraint of Del Prete (2018), "Joint position
+and velocity bounds in discrete-time acceleration/torque control of robot manipulators", IEEE
+RA-L 3(1), eqs. (6)-(13), with a braking deceleration that stays valid while braking.
+
+*Step.* The plant integrates semi-implicit Euler over the control period ``T = dt`` [s]
+(MuJoCo's ``Euler`` integrator): ``v' = v + a T``, ``q' = q + v' T``, a [rad/s^2] held for the step.
+
+*Viable set.* For a braking deceleration ``D_i > 0`` [rad/s^2] per joint, **constant over the
+run**, let ``S_D`` be the states with ``q_min <= q <= q_max``, ``|v| <= v_max`` and
+``v_+^2 <= 2 D (q_max - q)``, ``v_-^2 <= 2 D (q - q_min)`` (per joint; ``v_+ = max(v, 0)``,
+``v_- = max(-v, 0)``): from them the joint can stop before the limit braking at ``D``.
+
+*Bounds.* Requiring ``v'^2 <= 2 D (q_max - q')`` with ``q' = q + v' T`` and solving the quadratic in
+``v'`` gives the largest admissible next velocity and with it the bound on ``a``:
 
 .. math::
 
-    v'_{max} = -D T + \sqrt{(D T)^2 + 2 D d},\qquad d = \max(q_{max} - q, 0)\ \text{[rad]}
+    v'_{max} = \min\Big(-D T + \sqrt{(D T)^2 + 2 D d},\ v_{max}\Big),\quad d = (q_{max} - q)_+,
+    \qquad a \le a_{hi} = \max\big((v'_{max} - v) / T,\ -D\big)
 
-hence the bound ``a <= (v'_max - v) / T``. It is linear in ``a`` and exact for the Euler step,
-so ``q' <= q_max`` follows (``v'_max T <= d``). With the speed limit ``a <= (v_max - v) / T``.
-The lower side is symmetric. It *cannot demand an impossible stop*: if the current state is
-viable (``v^2 <= 2 D d``), then ``a = -D`` satisfies the bound; and if a disturbance left the
-state non-viable, the bound is clamped to ``a_hi >= -D`` (brake as hard as possible, and no
-harder than ``D``). ``horizon_steps`` k > 1 uses ``T = k dt``, which brakes earlier and more
-gently (more conservative), at the price of exactness.
+and symmetrically ``a >= a_lo`` for the lower limit.
 
-``D`` per joint is what the torque box can deliver at the current state while the other joints
-keep zero acceleration: ``u = h + M e_i a`` must stay in the box, so
-``D_i = decel_fraction * min_j (u_lim_j - |h_j|) / |M_ji|`` (at least ``MIN_DECEL``). It is an
-estimate (several joints braking at once share the torque), hence the fraction.
+*Lemma 1 (invariance; exact for the Euler step).* Let ``(q, v) in S_D``. (i) Every ``a`` in
+``[a_lo, a_hi]`` gives ``(q', v') in S_D``: ``v' <= v'_max`` is ``(v' + D T)^2 <= (D T)^2 + 2 D d``,
+i.e. ``v'^2 <= 2 D (d - v' T) = 2 D (q_max - q')``, and ``v' T <= d`` gives ``q' <= q_max``; the
+speed and the lower side likewise. (ii) The interval meets ``[-D, D]``: ``v <= sqrt(2 D d)``
+gives ``v - D T <= v'_max``, so ``a = -D`` (or any ``a`` up to ``a_hi``) is admissible, and the
+clamp ``max(., -D)`` is inactive inside ``S_D``; with ``d_upper, d_lower >= 0`` also
+``a_lo <= a_hi``. Hence the point ``a*`` of ``[a_lo, a_hi]`` nearest 0 has ``|a*_i| <= D_i``.
+
+*Lemma 2 (realisability).* ``u = M a* + h`` lies in the torque box whenever
+
+.. math::
+
+    \sum_i |M_{ji}(q)|\, D_i \;\le\; \min\big(u_{hi,j} - h_j(q, v),\ h_j(q, v) - u_{lo,j}\big)
+    \quad\text{for every joint } j\qquad (C)
+
+*Theorem.* If the state starts in ``S_D`` and the QP keeps the joint rows at every step (levels
+``"hard"`` and ``"soft"`` do, to solver tolerance), every later state is in ``S_D``: no joint
+leaves its position or speed limits. The premise is checked at run time, exactly, by the QP
+itself: it is the feasibility of the joint rows within the torque box, and by Lemma 2 (C) at the
+current state suffices for it. Because ``D`` does not change, a state certified once stays
+certified; a per-state ``D`` that shrinks while braking (an earlier version of this module)
+breaks Lemma 1 and lets a joint cross its limit on steps that all reported "solved".
+
+*Choice of D* (:func:`braking_deceleration`, used by :meth:`QPLimits.from_robot`): the
+largest ``D = t * d0`` (shape ``d0_i = u_lim_i / M_ii(q_home)`` [rad/s^2]) meeting (C) at a
+seeded sample of the reachable set (positions uniform within the limits, speeds uniform within
+``v_max``), times ``decel_fraction`` for the states between the samples. States where gravity and
+Coriolis torques alone leave some joint less than :data:`MIN_SPARE` of its torque range are left
+out: near them no useful ``D`` exists (on a weak arm gravity alone can exceed a torque limit),
+and the run-time check covers them. A :class:`QPLimits` built by hand may give ``decel``;
+without it ``D`` is computed by :func:`max_deceleration` at the first state the law sees and then
+kept.
+
+*What is reported.* :attr:`QPCommand.viable` is True when the state was in ``S_D`` and the
+command meets the joint rows: then the limits hold at the next step and can be held from there.
+When it is False the status says why and which joints: the state is outside ``S_D`` (a
+disturbance, a plant that differs from the model, a start outside it) or no torque within the
+bounds meets the joint rows. ``horizon_steps`` k > 1 plans with ``T = k dt``, which brakes
+earlier and more gently; the theorem is proved for k = 1.
 
 The acceleration bounds are linear in ``u`` through ``qdd = M^{-1}(u - h)``:
 ``a_lo + M^{-1} h <= M^{-1} u <= a_hi + M^{-1} h``. The QP applies them to limits pulled in by
@@ -50,17 +89,22 @@ Fallbacks (never silent, never NaN)
 1. ``"hard"``: the problem above.
 2. ``"soft"``: if (1) is infeasible, the task becomes a weighted cost within all bounds,
    ``min w ||A~ u - b~||^2 + (u - u1)^T N (u - u1)``, with ``w = soft_weight tr(N) / tr(A~ A~^T)``
-   (dimensionless ``soft_weight``; the ratio makes it independent of the metric's units).
-3. ``"soft_torque_only"``: if the joint-acceleration box and the torque box are inconsistent
-   (``D`` was over-estimated), (2) within the torque box only.
-4. ``"clipped"``: should a solver fail even then, the analytic law clipped to the torque box.
+   (dimensionless ``soft_weight``; the ratio makes it independent of the metric's units). The
+   joint rows stay: this level keeps the theorem's premise.
+3. ``"brake"``: if the joint rows and the torque box are inconsistent, no torque can keep the
+   certificate: the task is dropped and the command brakes, the torque within the box whose
+   acceleration is nearest the joint rows, ``min ||s||^2`` over ``a_lo - s <= M^{-1}(u - h) <=
+   a_hi + s``, ``s >= 0`` [rad/s^2] (plus ``1e-6 ||M^{-1}(u - h)||^2`` to make it unique).
+   ``viable`` is then False and the status names the joints.
+4. ``"clipped"``: should every solver fail, the torque ``M a* + h`` of the nearest admissible
+   acceleration, clipped to the torque box.
 
-A level is accepted when its solve reports "solved"; at the soft levels an inexact solve (maximum
+A level is accepted when its solve reports "solved"; at the soft level an inexact solve (maximum
 iterations, "solved inaccurate") is also accepted if it meets the bounds to :data:`ACCEPT_TOL`.
-The soft levels solve the task in slack form (see :class:`_OSQPProblem`), polished as well.
+The soft level solves the task in slack form (see :class:`_OSQPProblem`), polished as well.
 
 The :class:`QPCommand` says which level ran (``fallback`` is True beyond level 1), the task
-residual, the active bounds and the solver status.
+residual, the active bounds, whether the limits are certified and the solver status.
 
 Back ends
 ---------
@@ -83,18 +127,24 @@ from typing import NamedTuple
 
 import numpy as np
 
-from robots.checks import as_vector
-from robots.errors import InvalidValueError, UnknownNameError
+from robots.checks import as_array, as_vector
+from robots.errors import InvalidValueError, NonFiniteError, ShapeError, UnknownNameError
 
-from .laws import pointwise_optimal, solve_constrained, task_terms
+from .laws import solve_constrained, task_terms
 from .metrics import get_metric
 
 SOFT_WEIGHT = 1e3
 """Relative weight of the task in the soft fallback (dimensionless, see module docstring)."""
 DECEL_FRACTION = 0.5
-"""Share of the single-joint deceleration estimate used as ``D`` (dimensionless)."""
-MIN_DECEL = 0.1
-"""Floor of ``D`` [rad/s^2], so that a joint with no torque to spare still gets a finite bound."""
+"""Share of the braking deceleration meeting condition (C) on the samples used as ``D``
+(dimensionless; covers the states between the samples)."""
+MIN_DECEL = 1e-3
+"""Floor of ``D`` [rad/s^2]: a joint with no torque to spare still gets a finite bound."""
+MIN_SPARE = 0.25
+"""Sampled states where ``h`` leaves some joint less than this share of its torque range on
+either side are left out of the choice of ``D`` (dimensionless; module docstring)."""
+DECEL_SAMPLES = 512
+"""Seeded states of the reachable set :func:`braking_deceleration` checks condition (C) at."""
 EPS = 1e-6
 """Default absolute and relative tolerance of the persistent OSQP path (polishing then makes the
 solution exact to round-off whenever it identifies the active set)."""
@@ -113,8 +163,10 @@ solver's round-off, not to the last bit."""
 _INF = 1e30
 """OSQP's infinity (``OSQP_INFTY``): an unbounded row of the persistent problem."""
 
-HARD, SOFT, SOFT_TORQUE_ONLY, CLIPPED = "hard", "soft", "soft_torque_only", "clipped"
-LEVELS = (HARD, SOFT, SOFT_TORQUE_ONLY, CLIPPED)
+HARD, SOFT, BRAKE, CLIPPED = "hard", "soft", "brake", "clipped"
+LEVELS = (HARD, SOFT, BRAKE, CLIPPED)
+BRAKE_REGULARISATION = 1e-6
+"""Weight of ``||M^{-1}(u - h)||^2`` against the joint-row violation at level ``"brake"``."""
 
 
 class SolverUnavailableError(UnknownNameError):
@@ -129,12 +181,19 @@ class QPLimits(NamedTuple):
     """The bounds of the QP law.
 
     Attributes:
-        u_lo, u_hi: torque bounds [N m], shape (n,).
-        q_min, q_max: joint position limits [rad], shape (n,).
-        v_max: joint speed limits [rad/s], shape (n,).
-        dt: control period [s] (the step the acceleration is held for).
-        horizon_steps: k >= 1; the acceleration bounds look ``T = k dt`` ahead.
-        decel_fraction: share of the deceleration estimate used as ``D`` (0, 1].
+        u_lo, u_hi: torque bounds [N m], shape (n,), ``u_lo < u_hi``.
+        q_min, q_max: joint position limits [rad], shape (n,), ``q_min <= q_max`` (infinite for
+            an unlimited joint).
+        v_max: joint speed limits [rad/s], shape (n,), > 0.
+        dt: control period [s] (the step the acceleration is held for), finite > 0; equal to
+            the simulation's step for the guarantee of the module docstring.
+        horizon_steps: integer k >= 1; the acceleration bounds look ``T = k dt`` ahead.
+        decel_fraction: share (0, 1] of the deceleration meeting condition (C) used as ``D``.
+        decel: braking deceleration ``D`` [rad/s^2], shape (n,), > 0, constant over a run; None:
+            computed at the first state the law sees (:func:`max_deceleration`).
+
+    Sequences are accepted; :meth:`checked` (which :class:`QPLaw` applies) validates every
+    field and returns float arrays.
     """
 
     u_lo: np.ndarray
@@ -145,6 +204,7 @@ class QPLimits(NamedTuple):
     dt: float = 1e-3
     horizon_steps: int = 1
     decel_fraction: float = DECEL_FRACTION
+    decel: np.ndarray | None = None
 
     @classmethod
     def from_robot(
@@ -154,18 +214,71 @@ class QPLimits(NamedTuple):
         dt: float = 1e-3,
         horizon_steps: int = 1,
         decel_fraction: float = DECEL_FRACTION,
+        seed: int = 0,
     ) -> QPLimits:
-        """The robot's limits, torque limits scaled by ``torque_limit_scale`` (> 0, dimensionless)."""
-        for label, val in (("torque_limit_scale", torque_limit_scale), ("dt", dt)):
-            if not (np.isfinite(val) and val > 0):
-                raise InvalidValueError(f"{label}: expected a finite value > 0, got {val}")
-        if not (isinstance(horizon_steps, (int, np.integer)) and horizon_steps >= 1):
-            raise InvalidValueError(f"horizon_steps: expected an integer >= 1, got {horizon_steps!r}")
-        if not (np.isfinite(decel_fraction) and 0 < decel_fraction <= 1):
-            raise InvalidValueError(f"decel_fraction: expected 0 < value <= 1, got {decel_fraction}")
+        """The robot's limits, torque limits scaled by ``torque_limit_scale`` (> 0, dimensionless),
+        with ``decel`` from :func:`braking_deceleration` (``seed`` of its samples)."""
+        _positive("torque_limit_scale", torque_limit_scale)
         u = torque_limit_scale * np.asarray(robot.u_max, dtype=float)
-        return cls(-u, u.copy(), robot.q_min.copy(), robot.q_max.copy(), robot.v_max.copy(), float(dt),
-                   int(horizon_steps), float(decel_fraction))  # fmt: skip
+        limits = cls(-u, u.copy(), robot.q_min.copy(), robot.q_max.copy(), robot.v_max.copy(), dt, horizon_steps,
+                     decel_fraction).checked()  # fmt: skip
+        D = braking_deceleration(robot, limits.u_lo, limits.u_hi, limits.v_max, limits.decel_fraction, seed=seed)
+        return limits._replace(decel=D)
+
+    def checked(self) -> QPLimits:
+        """These limits validated (raises :class:`InvalidValueError`, :class:`ShapeError`,
+        :class:`NonFiniteError` saying what is expected), as float64 arrays."""
+        try:
+            u_lo = np.array(self.u_lo, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise ShapeError(f"limits.u_lo: expected a real vector [N m], got {self.u_lo!r}") from exc
+        if u_lo.ndim != 1 or len(u_lo) == 0:
+            raise ShapeError(f"limits.u_lo: expected shape (n,) with n >= 1, got {u_lo.shape}")
+        n = len(u_lo)
+        u_lo, u_hi, v_max = (as_array(getattr(self, k), (n,), f"limits.{k}") for k in ("u_lo", "u_hi", "v_max"))
+        q_min, q_max = (_limit_vector(getattr(self, k), n, f"limits.{k}") for k in ("q_min", "q_max"))
+        for label, bad, want in (
+            ("u_lo < u_hi", ~(u_lo < u_hi), "torque bounds"),
+            ("q_min <= q_max", ~(q_min <= q_max), "position limits"),
+            ("v_max > 0", ~(v_max > 0), "speed limits"),
+        ):
+            if bad.any():
+                raise InvalidValueError(
+                    f"limits: expected {label} ({want}), violated at joints {np.flatnonzero(bad).tolist()}"
+                )
+        dt = _positive("limits.dt", self.dt)
+        k = self.horizon_steps
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1:
+            raise InvalidValueError(f"limits.horizon_steps: expected an integer >= 1, got {k!r}")
+        frac = self.decel_fraction
+        if not (_is_real(frac) and math.isfinite(frac) and 0 < frac <= 1):
+            raise InvalidValueError(f"limits.decel_fraction: expected a real value in (0, 1], got {frac!r}")
+        decel = self.decel
+        if decel is not None:
+            decel = as_array(decel, (n,), "limits.decel")
+            if np.any(decel <= 0):
+                raise InvalidValueError(f"limits.decel: expected values > 0 rad/s^2, got {decel.tolist()}")
+        return QPLimits(u_lo, u_hi, q_min, q_max, v_max, dt, int(k), float(frac), decel)
+
+
+def _is_real(x) -> bool:
+    return isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, bool)
+
+
+def _positive(label: str, x) -> float:
+    if not (_is_real(x) and math.isfinite(x) and x > 0):
+        raise InvalidValueError(f"{label}: expected a finite real value > 0, got {x!r}")
+    return float(x)
+
+
+def _limit_vector(x, n: int, label: str) -> np.ndarray:
+    """A position-limit vector: real, shape (n,), never NaN (infinite for an unlimited joint)."""
+    arr = np.array(x, dtype=np.float64) if not isinstance(x, np.ndarray) else x.astype(np.float64)
+    if arr.shape != (n,):
+        raise ShapeError(f"{label}: expected shape ({n},), got {arr.shape}")
+    if np.isnan(arr).any():
+        raise NonFiniteError(f"{label}: expected no NaN, got NaN at {np.flatnonzero(np.isnan(arr)).tolist()}")
+    return arr
 
 
 class QPCommand(NamedTuple):
@@ -175,13 +288,17 @@ class QPCommand(NamedTuple):
         u: joint torques [N m], shape (n,), always finite and within the torque bounds.
         residual: task residual ``||A~ u - b~||`` [m/s^2] (solver tolerance at level "hard").
         fallback: True when the hard task could not be met (level is not "hard").
-        level: ``"hard"``, ``"soft"``, ``"soft_torque_only"`` or ``"clipped"``.
+        level: ``"hard"``, ``"soft"``, ``"brake"`` or ``"clipped"``.
         active_torque: bool, shape (n,): torque bound active.
-        active_joint: bool, shape (n,): joint acceleration bound (position/velocity limit) active.
+        active_joint: bool, shape (n,): joint acceleration bound (position/velocity limit)
+            active; at levels "brake" and "clipped", violated.
         qdd: predicted joint acceleration ``M^{-1}(u - h)`` [rad/s^2], shape (n,).
-        status: solver status of the accepted solve (e.g. ``"solved"``).
+        status: solver status of the accepted solve (e.g. ``"solved"``), followed by
+            ``"; limits not certified: ..."`` with the joints and the reason when not ``viable``.
         iterations: solver iterations of the accepted solve (0 when not reported).
         solve_time: wall time of all solves of this step [s].
+        viable: the state was in the viable set ``S_D`` and ``qdd`` meets the joint rows: the
+            position and speed limits hold at the next step and can be held from there.
     """
 
     u: np.ndarray
@@ -194,19 +311,90 @@ class QPCommand(NamedTuple):
     status: str
     iterations: int
     solve_time: float
+    viable: bool = True
 
 
-def max_deceleration(snap, u_lim, fraction: float = DECEL_FRACTION) -> np.ndarray:
-    r"""Deceleration ``D`` [rad/s^2] per joint the torque box can deliver at ``snap``, shape (n,).
+def _spare(h, u_lo, u_hi) -> np.ndarray:
+    """Torque [N m] left on the tighter side of each joint's box once ``h`` is paid, shape (n,)."""
+    return np.minimum(u_hi - h, h - u_lo)
 
-    ``D_i = fraction * min_j (u_lim_j - |h_j|)_+ / |M_ji|`` with ``u_lim`` [N m], shape (n,),
-    the torque available both ways (``min(-u_lo, u_hi)``): the torque ``h + M e_i a`` (joint i
-    accelerates, the others do not) stays in the box. At least :data:`MIN_DECEL`.
+
+def _scale_meeting_c(M, h, u_lo, u_hi, shape) -> float:
+    """Largest ``t >= 0`` with ``|M| (t shape) <= spare``: condition (C) for ``D = t shape``."""
+    need = np.abs(M) @ shape
+    return float(max(np.min(_spare(h, u_lo, u_hi) / need), 0.0))
+
+
+def _decel_shape(M, u_lo, u_hi) -> np.ndarray:
+    """``d0_i = u_lim_i / M_ii`` [rad/s^2]: each joint's own scale (``u_lim = min(-u_lo, u_hi)``,
+    at least a small positive torque so that a one-sided box still gets a shape)."""
+    u_lim = np.maximum(np.minimum(-u_lo, u_hi), 1e-9 * (u_hi - u_lo))
+    return u_lim / np.diag(M)
+
+
+def max_deceleration(snap, u_lo, u_hi, fraction: float = DECEL_FRACTION) -> np.ndarray:
+    r"""Braking deceleration ``D`` [rad/s^2], shape (n,), meeting condition (C) at ``snap`` alone:
+    ``fraction * t d0`` with the largest ``t`` and ``d0`` of :func:`_decel_shape`; at least
+    :data:`MIN_DECEL`. ``u_lo``, ``u_hi``: torque bounds [N m], shape (n,).
+
+    It certifies (C) at this one state only; :func:`braking_deceleration` checks a sample of the
+    reachable set."""
+    shape = _decel_shape(snap.M, u_lo, u_hi)
+    return np.maximum(fraction * _scale_meeting_c(snap.M, snap.h, u_lo, u_hi, shape) * shape, MIN_DECEL)
+
+
+def braking_deceleration(
+    robot, u_lo, u_hi, v_max, fraction: float = DECEL_FRACTION, samples: int = DECEL_SAMPLES, seed: int = 0
+) -> np.ndarray:
+    r"""Constant braking deceleration ``D`` [rad/s^2], shape (n,), for :class:`QPLimits`.
+
+    ``D = fraction * t * d0`` with ``d0_i = u_lim_i / M_ii(q_home)`` and ``t`` the largest scale
+    meeting condition (C) of the module docstring at ``q_home`` at rest and at ``samples``
+    seeded states: positions uniform within the limits (a window of ``2 pi`` for a joint whose
+    range is wider), speeds uniform within ``v_max`` [rad/s]. Sampled states where ``h`` leaves
+    some joint less than :data:`MIN_SPARE` of its torque range are left out (counted in
+    nothing: the run-time check reports them if the loop gets there). At least
+    :data:`MIN_DECEL`.
+
+    Args:
+        robot: :class:`robots.Robot` (its Pinocchio model gives M and h).
+        u_lo, u_hi: torque bounds [N m], shape (n,).
+        v_max: speed limits [rad/s], shape (n,).
+        fraction: share (0, 1] of the scale used.
+        samples: number of sampled states (>= 0).
+        seed: seed of the samples.
     """
-    spare = np.maximum(u_lim - np.abs(snap.h), 0.0)
-    with np.errstate(divide="ignore"):
-        per = spare[:, None] / np.abs(snap.M)
-    return np.maximum(fraction * per.min(axis=0), MIN_DECEL)
+    n = robot.nv
+    u_lo, u_hi, v_max = (as_array(x, (n,), k) for x, k in ((u_lo, "u_lo"), (u_hi, "u_hi"), (v_max, "v_max")))
+    home = robot.kinematics(robot.q_home)
+    shape = _decel_shape(home.M, u_lo, u_hi)
+    span = np.minimum(robot.q_max - robot.q_min, 2.0 * np.pi)
+    lo = np.where(robot.q_max - robot.q_min > 2.0 * np.pi, -np.pi, robot.q_min)
+    rng = np.random.default_rng(seed)
+    t = _scale_meeting_c(home.M, home.h, u_lo, u_hi, shape)
+    floor = MIN_SPARE * (u_hi - u_lo)
+    for _ in range(int(samples)):
+        snap = robot.kinematics(lo + span * rng.random(n), v_max * rng.uniform(-1.0, 1.0, n))
+        if np.all(_spare(snap.h, u_lo, u_hi) >= floor):
+            t = min(t, _scale_meeting_c(snap.M, snap.h, u_lo, u_hi, shape))
+    return np.maximum(fraction * t * shape, MIN_DECEL)
+
+
+def _viability(q, v, q_min, q_max, v_max, decel, T: float):
+    """``(a_lo, a_hi, inside)``: the bounds of :func:`joint_acceleration_bounds` and, shape (n,),
+    whether each joint's state is in the viable set (the clamp at ``-D`` is inactive)."""
+    n = len(q)
+    # both sides at once on 2n-vectors [upper; lower] (each numpy call costs about 1 us)
+    D2 = np.concatenate((decel, decel))
+    DT = D2 * T
+    room = np.concatenate((q_max - q, q - q_min))
+    speed = np.minimum(np.sqrt(DT * DT + 2.0 * D2 * np.maximum(room, 0.0)) - DT, np.concatenate((v_max, v_max)))
+    w_raw = speed - np.concatenate((v, -v))
+    ok = (w_raw >= -DT) & (room >= 0.0)
+    w = np.maximum(w_raw, -DT) / T
+    hi = w[:n]
+    # the sides conflict only in a range narrower than one step's travel: then a_lo = a_hi
+    return np.minimum(-w[n:], hi), hi, ok[:n] & ok[n:]
 
 
 def joint_acceleration_bounds(q, v, q_min, q_max, v_max, decel, T: float) -> tuple[np.ndarray, np.ndarray]:
@@ -215,7 +403,7 @@ def joint_acceleration_bounds(q, v, q_min, q_max, v_max, decel, T: float) -> tup
     Args:
         q, v: joint positions [rad] and velocities [rad/s], shape (n,).
         q_min, q_max, v_max: limits [rad], [rad], [rad/s], shape (n,).
-        decel: available deceleration ``D`` [rad/s^2], shape (n,), > 0.
+        decel: braking deceleration ``D`` [rad/s^2], shape (n,), > 0 (constant over a run).
         T: step [s] the acceleration is held for (semi-implicit Euler).
 
     .. math::
@@ -223,18 +411,11 @@ def joint_acceleration_bounds(q, v, q_min, q_max, v_max, decel, T: float) -> tup
         a_{hi} = \max\Big(\min\big(\tfrac{-DT + \sqrt{(DT)^2 + 2D(q_{max}-q)_+} - v}{T},
                  \tfrac{v_{max} - v}{T}\big),\ -D\Big)
 
-    and symmetrically ``a_lo``; derivation in the module docstring. ``a_lo <= a_hi`` always.
+    and symmetrically ``a_lo`` (Del Prete 2018, eqs. (6)-(13)); derivation and the invariance
+    lemma in the module docstring. ``a_lo <= a_hi`` always.
     """
-    n = len(q)
-    # both sides at once on 2n-vectors [upper; lower] (each numpy call costs about 1 us)
-    D2 = np.concatenate((decel, decel))
-    DT = D2 * T
-    room = np.maximum(np.concatenate((q_max - q, q - q_min)), 0.0)
-    speed = np.minimum(np.sqrt(DT * DT + 2.0 * D2 * room) - DT, np.concatenate((v_max, v_max)))
-    w = np.maximum(speed - np.concatenate((v, -v)), -DT) / T
-    hi = w[:n]
-    # the sides conflict only in a range narrower than one step's travel: then a_lo = a_hi
-    return np.minimum(-w[n:], hi), hi
+    a_lo, a_hi, _ = _viability(q, v, q_min, q_max, v_max, decel, T)
+    return a_lo, a_hi
 
 
 class QPData(NamedTuple):
@@ -242,7 +423,8 @@ class QPData(NamedTuple):
 
     ``P`` (n, n) and ``q`` (n,) of the cost ``1/2 u^T P u + q^T u``; task ``At u = bt`` (m, n),
     (m,); torque box ``lb <= u <= ub``; joint rows ``cl <= C u <= cu`` with ``C = M^{-1}``;
-    the joint-acceleration bounds ``a_lo``, ``a_hi`` and ``Minv_h = M^{-1} h`` [rad/s^2] (n,).
+    the joint-acceleration bounds ``a_lo``, ``a_hi`` and ``Minv_h = M^{-1} h`` [rad/s^2] (n,);
+    ``inside`` bool (n,): each joint's state is in the viable set ``S_D``.
     """
 
     P: np.ndarray
@@ -257,6 +439,7 @@ class QPData(NamedTuple):
     a_lo: np.ndarray
     a_hi: np.ndarray
     Minv_h: np.ndarray
+    inside: np.ndarray
 
 
 class Raw(NamedTuple):
@@ -374,8 +557,7 @@ class PersistentOSQP:
         prob = self._problems.get(slack)
         if prob is None or (prob.n, prob.m) != (n, m):
             prob = self._problems[slack] = _OSQPProblem(n, m, slack, self.settings)
-        cl, cu = (data.cl, data.cu) if level != SOFT_TORQUE_ONLY else (np.full(n, -_INF), np.full(n, _INF))
-        lo, up = np.concatenate((data.bt, data.lb, cl)), np.concatenate((data.bt, data.ub, cu))
+        lo, up = np.concatenate((data.bt, data.lb, data.cl)), np.concatenate((data.bt, data.ub, data.cu))
         raw = prob.solve(data.P, data.q, data.At, data.C, soft_weight(data) if slack else 0.0, lo, up)
         if raw.ok or raw.status == "primal infeasible" or self.rescue is None:
             return raw
@@ -410,10 +592,27 @@ class QpsolversBackend:
             P = np.block([[P, np.zeros((n, k))], [np.zeros((k, n)), soft_weight(data) * np.eye(k)]])
             q, A = np.r_[q, np.zeros(k)], np.hstack([A, -np.eye(k)])
             lb, ub, C = np.r_[lb, np.full(k, -np.inf)], np.r_[ub, np.full(k, np.inf)], np.hstack([C, np.zeros((n, k))])
-        G = h = None
-        if level != SOFT_TORQUE_ONLY:
-            G, h = np.vstack([C, -C]), np.r_[data.cu, -data.cl]
-        problem = qpsolvers.Problem(0.5 * (P + P.T), q, G, h, A, b, lb, ub)
+        G, h = np.vstack([C, -C]), np.r_[data.cu, -data.cl]
+        return self.run(qpsolvers.Problem(0.5 * (P + P.T), q, G, h, A, b, lb, ub), n)
+
+    def brake(self, data: QPData) -> Raw:
+        r"""Level ``"brake"`` (module docstring) in ``z = (u, s)``: the torque within the box whose
+        acceleration is nearest the joint rows, ``min ||s||^2 + mu ||M^{-1} u - M^{-1} h||^2``
+        s.t. ``cl - s <= M^{-1} u <= cu + s``, ``s >= 0``; always feasible."""
+        import qpsolvers
+
+        n = len(data.lb)
+        C, mu, eye = data.C, BRAKE_REGULARISATION, np.eye(n)
+        P = 2.0 * np.block([[mu * (C.T @ C), np.zeros((n, n))], [np.zeros((n, n)), eye]])
+        q = np.r_[-2.0 * mu * (C.T @ data.Minv_h), np.zeros(n)]
+        G, h = np.block([[C, -eye], [-C, -eye]]), np.r_[data.cu, -data.cl]
+        lb, ub = np.r_[data.lb, np.zeros(n)], np.r_[data.ub, np.full(n, np.inf)]
+        return self.run(qpsolvers.Problem(P, q, G, h, None, None, lb, ub), n)
+
+    def run(self, problem, n: int) -> Raw:
+        """Solve a ``qpsolvers.Problem``; the first ``n`` variables are the torques."""
+        import qpsolvers
+
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # the status goes into the result instead
             try:
@@ -457,21 +656,23 @@ class QPLaw:
     ) -> None:
         if not isinstance(limits, QPLimits):
             raise InvalidValueError(f"limits: expected a QPLimits, got {type(limits).__name__}")
-        n = len(limits.u_lo)
-        for name in ("u_lo", "u_hi", "q_min", "q_max", "v_max"):
-            as_vector(getattr(limits, name), n, f"limits.{name}")
-        if np.any(limits.u_lo > limits.u_hi) or np.any(limits.q_min > limits.q_max) or np.any(limits.v_max <= 0):
-            raise InvalidValueError("limits: expected u_lo <= u_hi, q_min <= q_max and v_max > 0")
-        self.limits = limits
+        self.limits = limits = limits.checked()
         self._u_mid = 0.5 * (limits.u_hi + limits.u_lo)
         self._u_half_in = (0.5 - ACTIVE_TOL) * (limits.u_hi - limits.u_lo)
-        self._u_lim = np.minimum(-limits.u_lo, limits.u_hi)
         pm = np.minimum(POSITION_MARGIN, 0.25 * (limits.q_max - limits.q_min))
         self._joint_limits = (limits.q_min + pm, limits.q_max - pm, (1.0 - SPEED_MARGIN) * limits.v_max)
+        self._decel = limits.decel
         self.metric = get_metric(metric)
         self.backend = make_backend(solver, **settings)
+        self._braker = None
         self.torque_limit_scale = torque_limit_scale
         self.reset()
+
+    @property
+    def decel(self) -> np.ndarray | None:
+        """The braking deceleration ``D`` [rad/s^2], shape (n,), in use (None before the first
+        step when the limits gave none)."""
+        return self._decel
 
     def data(self, snap, xdd_ref, u1, A=None, Adot_v=None) -> QPData:
         """The :class:`QPData` at ``snap`` for ``xdd_ref`` [m/s^2] (m,) and ``u1`` [N m] (n,);
@@ -479,12 +680,13 @@ class QPLaw:
         lim = self.limits
         At, bt = task_terms(snap, xdd_ref, A, Adot_v)
         N = self.metric.matrix(snap)
-        D = max_deceleration(snap, self._u_lim, lim.decel_fraction)
-        a_lo, a_hi = joint_acceleration_bounds(snap.q, snap.v, *self._joint_limits, D, lim.dt * lim.horizon_steps)
+        if self._decel is None:  # fixed once: a D that changes while braking breaks the invariance
+            self._decel = max_deceleration(snap, lim.u_lo, lim.u_hi, lim.decel_fraction)
+        a_lo, a_hi, inside = _viability(snap.q, snap.v, *self._joint_limits, self._decel, lim.dt * lim.horizon_steps)
         Minv_h = snap.Minv @ snap.h
         # cost (u - u1)^T N (u - u1) == 2 (1/2 u^T N u - (N u1)^T u) + const: same minimiser
         return QPData(N, -(N @ u1), At, bt, lim.u_lo, lim.u_hi, snap.Minv, a_lo + Minv_h, a_hi + Minv_h, a_lo, a_hi,
-                      Minv_h)  # fmt: skip
+                      Minv_h, inside)  # fmt: skip
 
     @staticmethod
     def _meets_bounds(x, data: QPData, level: str) -> bool:
@@ -529,18 +731,19 @@ class QPLaw:
         data = self.data(snap, xdd_ref, u1, A, Adot_v)
         t0 = time.perf_counter()
         raw = None
-        for level in (HARD, SOFT, SOFT_TORQUE_ONLY):
+        for level in (HARD, SOFT):
             raw = self.backend.solve(data, level)
-            if raw.ok or (level != HARD and raw.x is not None and self._meets_bounds(raw.x, data, level)):
+            if raw.ok or (level == SOFT and raw.x is not None and self._meets_bounds(raw.x, data, level)):
                 break
-        else:
-            raw = raw._replace(ok=False, x=None)
+        else:  # no torque within the box meets the joint rows (or no solver says so): brake
+            level, raw = BRAKE, self._brake(data, raw.status)
         if raw.x is not None:  # the clip removes solver-tolerance overshoot only
             u = np.minimum(np.maximum(raw.x, data.lb), data.ub)
             status, iters = raw.status, raw.iterations
         else:
             level = CLIPPED
-            u = np.clip(pointwise_optimal(snap, xdd_ref, self.metric, u1, A, Adot_v).u, data.lb, data.ub)
+            a_star = np.clip(0.0, data.a_lo, data.a_hi)  # the admissible acceleration nearest 0
+            u = np.clip(snap.M @ a_star + snap.h, data.lb, data.ub)
             status, iters = f"all QP levels failed (last: {raw.status})", raw.iterations
         solve_time = time.perf_counter() - t0
         r = data.At @ u - data.bt
@@ -549,9 +752,33 @@ class QPLaw:
         active_u = np.abs(u - self._u_mid) >= self._u_half_in
         gap = np.minimum(qdd - data.a_lo, data.a_hi - qdd)  # >= 0 inside the joint bounds
         tol = ACTIVE_TOL * (1.0 + np.abs(qdd))
-        # at the levels that dropped the joint rows, report the violated ones instead
+        # at the levels that could not keep the joint rows, report the violated ones instead
         active_j = gap <= tol if level in (HARD, SOFT) else gap < -tol
-        return QPCommand(u, math.sqrt(r @ r), level != HARD, level, active_u, active_j, qdd, status, iters, solve_time)
+        met = gap >= -ACCEPT_TOL
+        viable = bool(data.inside.all() and met.all())
+        if not viable:
+            status = f"{status}; limits not certified: {_uncertified(data.inside, met)}"
+        return QPCommand(u, math.sqrt(r @ r), level != HARD, level, active_u, active_j, qdd, status, iters, solve_time,
+                         viable)  # fmt: skip
+
+    def _brake(self, data: QPData, why: str) -> Raw:
+        """Level ``"brake"`` through qpsolvers (DAQP if installed, else OSQP): rare steps only."""
+        if self._braker is None:
+            import qpsolvers
+
+            self._braker = QpsolversBackend("daqp" if "daqp" in qpsolvers.available_solvers else "osqp")
+        raw = self._braker.brake(data)
+        return raw._replace(status=f"brake ({self._braker.solver} {raw.status}) after soft: {why}")
+
+
+def _uncertified(inside, met) -> str:
+    """Which joints lost the certificate, and why (for :attr:`QPCommand.status`)."""
+    parts = []
+    if not inside.all():
+        parts.append(f"joints {np.flatnonzero(~inside).tolist()} outside the viable set (cannot stop braking at D)")
+    if not met.all():
+        parts.append(f"no torque within the bounds meets the joint bounds of joints {np.flatnonzero(~met).tolist()}")
+    return "; ".join(parts)
 
 
 def qp_law(robot, metric="khatib", torque_limit_scale: float = 1.0, dt: float = 1e-3, solver=None, **settings):

@@ -16,49 +16,39 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from learning.policy_search.loops import AskTell
+from learning.policy_search.loops import AskTell, Result
 from robots.errors import InvalidValueError
 
 from .primitive import SkillTask
 
 
 @dataclass(frozen=True)
-class Curve:
-    """A learning run on a skill.
+class Curve(Result):
+    """A learning run on a skill: a :class:`~learning.policy_search.loops.Result` (``rollouts``:
+    rollouts spent at each evaluation, shape (K,), the first 0; ``returns``: the mean policy's
+    return at each evaluation, shape (K,); ``policy``: the final policy; ``wall_s`` [s]) with
 
     Attributes:
-        task, method, seed: what ran.
-        rollouts: rollouts spent at each evaluation, shape (K,), the first 0.
-        returns: the mean policy's return at each evaluation, shape (K,).
+        seed: the exploration's seed.
         successes: whether the mean policy succeeded at each evaluation, shape (K,).
         explored_returns, explored_successes: every exploration rollout's return and success,
             shape (N,).
         first_success_rollout: 1-based index of the first exploration rollout that succeeded,
             or None.
-        theta: the final mean parameters, shape (n,).
-        rollout_s: wall time per executed rollout (evaluations included) [s]. wall_s [s].
+        rollout_s: wall time per executed rollout (evaluations included) [s].
     """
 
-    task: str
-    method: str
-    seed: int
-    rollouts: np.ndarray
-    returns: np.ndarray
-    successes: np.ndarray
-    explored_returns: np.ndarray
-    explored_successes: np.ndarray
-    first_success_rollout: int | None
-    theta: np.ndarray
-    rollout_s: float
-    wall_s: float
+    seed: int = 0
+    successes: np.ndarray = None
+    explored_returns: np.ndarray = None
+    explored_successes: np.ndarray = None
+    first_success_rollout: int | None = None
+    rollout_s: float = 0.0
 
     @property
-    def initial_return(self) -> float:
-        return float(self.returns[0])
-
-    @property
-    def final_return(self) -> float:
-        return float(self.returns[-1])
+    def theta(self) -> np.ndarray:
+        """The final mean parameters, shape (n,)."""
+        return self.policy.theta
 
     def success_rate_final(self, last: int = 5) -> float:
         """Fraction of the last ``last`` evaluations of the mean policy that succeeded."""
@@ -129,7 +119,7 @@ def learn(
         explored_returns=np.array(explored_r),
         explored_successes=np.array(explored_s),
         first_success_rollout=int(wins[0]) + 1 if len(wins) else None,
-        theta=np.array(loop.policy.theta),
+        policy=loop.policy,
         rollout_s=wall / max(executed, 1),
         wall_s=wall,
     )

@@ -57,7 +57,8 @@ def run(args) -> int:
         print_json(report)
     else:
         first = report["first_success_rollout"]
+        timing = f"{report['wall_s']:.0f} s, {report['rollout_s']:.2f} s/rollout"
         print(f"{args.task}/{args.method} seed {args.seed}: return {report['initial_return']:.3f} -> "
               f"{report['final_return']:.3f}, first success at rollout {first}, final success rate "
-              f"{report['success_rate_final']:.2f} ({report['wall_s']:.0f} s, {report['rollout_s']:.2f} s/rollout)")  # fmt: skip
+              f"{report['success_rate_final']:.2f} ({timing})")  # fmt: skip
     return 0

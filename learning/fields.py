@@ -26,13 +26,18 @@ forgetting ``lambda_k = 1 - (1 - lambda) w_k`` and a ridge toward its initial pa
     \theta_k = (R_k + \rho I)^{-1}(r_k + \rho\,\theta_{0,k}),\quad \omega_k = w_k \cdot \omega
 
 Only the active fields are touched in a step (blended above ``w_active``, updated above
-``w_update``); centres live in one array and activations are
-computed in one vectorised pass, so the cost of a step depends on the number of active fields,
-not on K.
+``w_update``): one pass over the centres finds them, and exponentials, blending and updates
+are computed for the active fields only. Every updated field is refactorised: with the ridge
+held at full strength, ``R_k + rho I`` changes by ``lambda_k``, a rank-one term and
+``(1 - lambda_k) rho I``, which no rank-one update represents exactly. With numba installed
+(``pip install "opspace[fast]"``) both steps run as compiled kernels
+(:mod:`learning._fieldkernels`, several times faster at the same results to rounding);
+otherwise as a few batched NumPy calls.
 """
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -149,44 +154,53 @@ class ReceptiveFields:
     def activations(self, z) -> np.ndarray:
         """``w_k(z)`` of every field, shape (K,)."""
         z = as_vector(z, self.n_z, "z")
-        return self._activations(z)[0]
-
-    def _activations(self, z):
         dz = z - self._centres_[: self.n_fields_]
-        return np.exp(-0.5 * ((dz * dz) @ self.D_)), dz
+        return np.exp(-0.5 * ((dz * dz) @ self.D_))
 
     def locate(self, z, allocate: bool = True) -> Local:
         """The active fields at ``z`` (allocating one first if none reaches ``w_gen``) and the
         blended affine model there. ``z`` shape (dz,)."""
         z = as_vector(z, self.n_z, "z")
-        w, dz = self._activations(z)
-        allocated = False
-        if allocate and (self.n_fields_ == 0 or w.max() < self.w_gen):
-            self._add_field(z, self._blend(w, dz))
-            w, dz = self._activations(z)
-            allocated = True
-        idx = np.flatnonzero(w > self.w_active)
-        A, b, _ = self._blend(w, dz, idx)
-        return Local(idx, w[idx], dz[idx], A, b, allocated)
+        idx, w, dz, A, b, B, d2_min = self._locate(z, allocate)
+        # max_k w_k < w_gen  <=>  min_k (z - c_k)^T D (z - c_k) > -2 ln w_gen
+        if allocate and d2_min > -2.0 * math.log(self.w_gen):
+            self._add_field(z, A, b, B)
+            idx, w, dz, A, b, B, d2_min = self._locate(z, False)
+            return Local(idx, w, dz, A, b, True)
+        return Local(idx, w, dz, A, b, False)
 
-    def _blend(self, w, dz, idx=None):
-        """Blended (A, b, B): ``mu = A s + b`` at this z; ``B`` the blended z-slopes."""
-        m, nz = self.n_ctx, self.n_z
-        if idx is None:
-            idx = np.flatnonzero(w > self.w_active)
-        if len(idx) == 0:
-            return np.zeros((self.n_out, m)), np.zeros(self.n_out), np.zeros((self.n_out, nz))
-        wn = w[idx] / w[idx].sum()
+    def _locate(self, z, need_min: bool):
+        """``(idx, w, dz, A, b, B, d2_min)``: active fields, their activations and offsets, the
+        blend ``mu = A s + b`` with z-slopes ``B``, and (if ``need_min``, else inf) the smallest
+        ``(z - c)^T D (z - c)``. Active: ``w_k > w_active``, i.e. ``d2_k < -2 ln w_active``."""
+        K = self.n_fields_
+        thr = -2.0 * math.log(self.w_active)
+        m, nz, o = self.n_ctx, self.n_z, self.n_out
+        kernels = _kernels()
+        if kernels:
+            idx, w, dz = np.empty(K, np.int64), np.empty(K), np.empty((K, nz))
+            A, b, B = np.empty((o, m)), np.empty(o), np.empty((o, nz))
+            n, d2_min = kernels[0](z, self._centres_[:K], self.D_, thr, self._theta_, idx, w, dz, A, b, B)
+            return idx[:n], w[:n], dz[:n], A, b, B, d2_min
+        diff = z - self._centres_[:K]
+        d2 = (diff * diff) @ self.D_
+        d2_min = float(d2.min()) if need_min and K else math.inf
+        idx = np.flatnonzero(d2 < thr)
+        k = len(idx)
+        if k == 0:
+            return idx, np.empty(0), diff[idx], np.zeros((o, m)), np.zeros(o), np.zeros((o, nz)), d2_min
+        w = np.exp(-0.5 * d2[idx])
+        dz = diff[idx]
+        wn = w / w.sum()
         th = self._theta_[idx]  # (k, d, o)
-        offs = np.einsum("kj,kjo->ko", dz[idx], th[:, m : m + nz]) + th[:, -1]
-        A = np.einsum("k,kjo->oj", wn, th[:, :m])
-        B = np.einsum("k,kjo->oj", wn, th[:, m : m + nz])
-        return A, wn @ offs, B
+        mean = (wn @ th.reshape(k, -1)).reshape(self.n_features, o)  # blended parameters
+        # offset at z: sum_k wn_k theta_k^T [0; dz_k; 1]
+        b = mean[-1] + (wn[:, None] * dz).ravel() @ th[:, m : m + nz].reshape(k * nz, o)
+        return idx, w, dz, mean[:m].T, b, mean[m : m + nz].T, d2_min
 
-    def _add_field(self, z, blend) -> None:
+    def _add_field(self, z, A, b, B) -> None:
         if self.n_fields_ == len(self._centres_):
             self._alloc(2 * len(self._centres_))
-        A, b, B = blend
         k = self.n_fields_
         theta0 = np.concatenate([A.T, B.T, b[None, :]], axis=0)
         self._centres_[k] = z
@@ -211,19 +225,45 @@ class ReceptiveFields:
             y: target output, shape (n_out,).
             weight: the sample weight ``omega >= 0`` (e.g. a transformed reward).
         """
-        sel = local.w > self.w_update
-        idx, w = local.idx[sel], local.w[sel]
-        if len(idx) == 0 or weight <= 0:
+        if weight <= 0:
             return
+        kernels = _kernels()
+        if kernels:
+            s, y = np.asarray(s, dtype=float), np.asarray(y, dtype=float)
+            R, r, theta, theta0 = self._R_, self._r_, self._theta_, self._theta0_
+            n_bad = kernels[1](
+                R,
+                r,
+                theta,
+                theta0,
+                self._n_updates_,
+                local.idx,
+                local.w,
+                local.dz,
+                s,
+                y,
+                float(weight),
+                self.forgetting,
+                self.ridge,
+                self.w_update,
+            )
+            if n_bad:  # R + rho I singular (rho = 0): least squares for the updated fields
+                i = local.idx[local.w > self.w_update]
+                theta[i] = solve_normal(R[i], r[i], self.ridge, theta0[i])
+            return
+        sel = local.w > self.w_update
+        if not sel.any():
+            return
+        idx, w, dz = local.idx[sel], local.w[sel], local.dz[sel]
         k = len(idx)
         phi = np.empty((k, self.n_features))
         phi[:, : self.n_ctx] = s
-        phi[:, self.n_ctx : -1] = local.dz[sel]
+        phi[:, self.n_ctx : -1] = dz
         phi[:, -1] = 1.0
-        om = weight * w
-        lam = 1.0 - (1.0 - self.forgetting) * w
-        R = lam[:, None, None] * self._R_[idx] + om[:, None, None] * (phi[:, :, None] * phi[:, None, :])
-        r = lam[:, None, None] * self._r_[idx] + om[:, None, None] * (phi[:, :, None] * y[None, None, :])
+        lam = (1.0 - (1.0 - self.forgetting) * w)[:, None, None]
+        omphi = (weight * w)[:, None] * phi
+        R = lam * self._R_[idx] + omphi[:, :, None] * phi[:, None, :]
+        r = lam * self._r_[idx] + omphi[:, :, None] * y
         self._R_[idx], self._r_[idx] = R, r
         self._theta_[idx] = solve_normal(R, r, self.ridge, self._theta0_[idx])
         self._n_updates_[idx] += 1
@@ -278,3 +318,18 @@ def _ro(a: np.ndarray) -> np.ndarray:
     a = a.view()
     a.flags.writeable = False
     return a
+
+
+_KERNELS = None  # None: not looked for yet; False: NumPy path; else (locate, update) compiled
+
+
+def _kernels():
+    global _KERNELS
+    if _KERNELS is None:
+        try:
+            from . import _fieldkernels
+        except ImportError:  # numba not installed: the NumPy path, same results
+            _KERNELS = False
+        else:
+            _KERNELS = (_fieldkernels.locate, _fieldkernels.update)
+    return _KERNELS

@@ -1,19 +1,22 @@
-r"""Global-consistency diagnostics: is the learned law the analytic one? (algorithms.md 9, checks 15-16)
+r"""Global-consistency diagnostics: is the learned law the analytic one? (Peters & Schaal, IJRR 2008:
+reward-weighted regression "yields the analytically determined optimal solution ... where we
+can sample the state-space sufficiently")
 
-Each function is usable on its own from tests, the CLI and notebooks:
+Each function is usable on its own from tests, the experiments and notebooks, for torque and
+velocity learners alike:
 
-(a) :func:`torque_errors` -- ``||u_learned - u_analytic|| / ||u_analytic||`` at the same states,
-    same reference acceleration, same metric N and the same posture ``u1``;
-(b) :func:`closed_loops` -- the learned and the analytic closed loops from the same state
-    (:func:`osc.evaluation.track` measures both, so the task RMS is measured identically);
+(a) :func:`torque_errors` / :func:`rate_errors` -- ``||y_learned - y_analytic|| / ||y_analytic||``
+    at the same states, same reference, same metric (or weight) and the same posture;
+(b) :func:`closed_loops` -- the learned and the analytic closed loops from the same state, both
+    run by :class:`osc.controller.Controller` and measured by :func:`osc.evaluation.track`;
 (c) :func:`joint_deviation` -- ``max_t ||q_learned(t) - q_analytic(t)||_inf`` between them: the
     same redundancy resolution means the arm takes the same posture;
 (d) :func:`disagreement` -- two learners (different seeds, different babbling) on shared states;
 (e) the ablation without reward weighting is the same learner with ``reward=False``; every
-    function above applies to it unchanged (see ``opspace learn`` and :func:`evaluate`).
+    function above applies to it unchanged.
 
-The analytic reference uses the exact Pinocchio model; it is computed here, for diagnostics
-only, never inside the learner.
+The analytic reference uses the exact Pinocchio model (or the true plant's, :func:`true_model`);
+it is computed here, for diagnostics only, never inside the learner.
 """
 
 from __future__ import annotations
@@ -23,12 +26,18 @@ from typing import NamedTuple
 
 import numpy as np
 
-from osc.controllers import OperationalSpaceController
+from osc.controller import Controller
 from osc.evaluation import track
-from osc.laws import pointwise_optimal
-from osc.references import reference_acceleration
+from osc.laws import PointwiseOptimal, pointwise_optimal
+from osc.references import Gains, reference_acceleration
+from osc.velocity import WeightedRate
 from robots.errors import SimulationError
 from robots.simulation import Simulation
+
+from .laws import LearnedRate, learned_law, rate_servo
+
+RATE_GAIN = 20.0
+"""Task feedback gain ``k`` [1/s] of the velocity learners' servo (learned and analytic alike)."""
 
 
 class States(NamedTuple):
@@ -42,8 +51,9 @@ class States(NamedTuple):
 
 def states_of(log, robot, reference, gains, stride: int = 1) -> States:
     """The states of a :class:`robots.Log` with the reference acceleration at each (every
-    ``stride``-th step)."""
+    ``stride``-th step); ``gains`` the task PD ``(kp, kd)``."""
     t, q, v = log.t[::stride], log.q[::stride], log.v[::stride]
+    gains = Gains(*gains)
     xdd = np.empty((len(t), robot.m))
     for i in range(len(t)):
         snap = robot.kinematics(q[i], v[i])
@@ -51,13 +61,22 @@ def states_of(log, robot, reference, gains, stride: int = 1) -> States:
     return States(t, q, v, xdd)
 
 
-def analytic_torques(robot, states: States, metric, posture) -> np.ndarray:
-    """The exact-model point-wise optimal law ``u*`` [N m] with ``u1 = posture(snap)`` at each state, (K, n)."""
-    out = np.empty_like(states.q)
+def true_model(snap, friction):
+    """``snap`` with viscous friction ``friction * v`` [N m] added to ``h`` (the true plant's
+    bias of a wrong-model study)."""
+    return snap._replace(h=snap.h + friction * snap.v) if np.any(friction) else snap
+
+
+def analytic_torques(robot, states: States, metric, posture, friction=0.0) -> tuple[np.ndarray, np.ndarray]:
+    """The point-wise optimal law ``u*`` [N m] of ``robot``'s model (plus viscous ``friction``
+    [N m s/rad]) with ``u1 = posture(snap)`` at each state, and ``h`` there: each (K, n)."""
+    fr = np.broadcast_to(np.asarray(friction, dtype=float), (robot.nv,))
+    out, h = np.empty_like(states.q), np.empty_like(states.q)
     for i in range(len(states.t)):
-        snap = robot.kinematics(states.q[i], states.v[i])
+        snap = true_model(robot.kinematics(states.q[i], states.v[i]), fr)
         out[i] = pointwise_optimal(snap, states.xdd_ref[i], metric, posture(snap)).u
-    return out
+        h[i] = snap.h
+    return out, h
 
 
 def learned_torques(learner, states: States) -> np.ndarray:
@@ -74,7 +93,7 @@ def relative(u, u_ref) -> np.ndarray:
 def torque_errors(learner, states: States) -> np.ndarray:
     """(a) Relative torque error of the learned law against the analytic law (same metric, same
     ``u1``, same states), shape (K,)."""
-    ua = analytic_torques(learner.robot, states, learner.metric, learner.posture)
+    ua, _ = analytic_torques(learner.robot, states, learner.metric, learner.posture)
     return relative(learned_torques(learner, states), ua)
 
 
@@ -90,43 +109,83 @@ def stats(err) -> dict:
     }
 
 
-def analytic_controller(learner, reference) -> OperationalSpaceController:
-    """The exact-model analytic law with the learner's metric, posture ``u1`` and task gains."""
-    return OperationalSpaceController(learner.robot, reference, learner.metric, learner.posture, learner.gains)
+class _TrueModel:
+    """A law evaluated on the true plant's bias (``h`` plus viscous friction)."""
+
+    def __init__(self, law, friction) -> None:
+        self.law, self.friction, self.metric = law, friction, getattr(law, "metric", None)
+
+    def __call__(self, snap, task, xdd_ref, u1=None, target=None):
+        return self.law(true_model(snap, self.friction), task, xdd_ref, u1, target)
+
+
+def analytic_controller(learner, reference, gains=None, robot=None, friction=0.0) -> Controller:
+    """The analytic law of ``learner``'s problem: for a torque learner the point-wise optimal law
+    with its metric and posture ``u1`` (of ``robot``'s model, default the learner's, plus
+    viscous ``friction``); for a velocity learner the W-weighted rate law through the same servo."""
+    robot = learner.robot if robot is None else robot
+    if learner.output == "velocity":
+        return Controller(robot, rate_servo(learner, WeightedRate(learner.config.weight), RATE_GAIN), reference, None)
+    fr = np.broadcast_to(np.asarray(friction, dtype=float), (robot.nv,))
+    law = PointwiseOptimal(learner.metric)
+    return Controller(robot, _TrueModel(law, fr) if np.any(fr) else law, reference, learner.posture, gains)
+
+
+def learned_controller(learner, reference, gains=None) -> Controller:
+    """The learned law (exploration off, no learning) as a controller on ``reference``."""
+    return Controller(learner.robot, learned_law(learner, k=RATE_GAIN), reference, None, gains)
 
 
 class ClosedLoops(NamedTuple):
-    """(b) Both closed loops from the same state: :class:`osc.evaluation.TrackResult` each
-    (``learned`` is None when its run raised a simulation error)."""
+    """(b) Closed loops from the same state: :class:`osc.evaluation.TrackResult` each (None when
+    its run raised a simulation error); ``analytic_nominal`` only on a wrong plant."""
 
     learned: object
     analytic: object
+    analytic_nominal: object = None
 
 
-def closed_loops(learner, reference, q0, v0, cycles: float = 5, warmup_cycles: float = 1) -> ClosedLoops:
-    """(b) Run the learned law (exploration off) and the analytic law from ``(q0, v0)`` at
-    reference time 0 for ``cycles`` periods, each in a fresh simulation of ``learner.robot``."""
-    results = []
-    for ctrl in (_Learned(learner, reference), analytic_controller(learner, reference)):
-        sim = Simulation(learner.robot)
-        sim.reset(q0, v0)
-        try:
-            results.append(track(learner.robot, ctrl, reference, cycles, sim=sim, warmup_cycles=warmup_cycles))
-        except SimulationError:
-            results.append(None)
-    return ClosedLoops(*results)
+def _run(robot, ctrl, reference, cycles, warmup, plant, q0, v0):
+    sim = plant()
+    sim.reset(q0, v0)
+    try:
+        return track(robot, ctrl, reference, cycles, sim=sim, warmup_cycles=warmup)
+    except SimulationError:
+        return None
 
 
-class _Learned:
-    """The learned law as a controller ``u(t, q, v)`` on ``reference``."""
+def closed_loops(
+    learner, reference, q0, v0, cycles: float = 5, warmup_cycles: float = 1, gains=None, payload=0.0, friction=0.0
+) -> ClosedLoops:
+    """(b) The learned law (exploration off) and the analytic law from ``(q0, v0)`` at reference
+    time 0 for ``cycles`` periods, each in a fresh simulation of the plant (``learner.robot``
+    with an unknown ``payload`` [kg] and viscous ``friction`` [N m s/rad]). On a wrong plant
+    ``analytic`` is the law of the TRUE dynamics and ``analytic_nominal`` the nominal one."""
+    robot = learner.robot
 
-    def __init__(self, learner, reference):
-        self.learner, self.reference = learner, reference
+    def plant():
+        return Simulation(robot, payload=payload, friction=friction)
 
-    def __call__(self, t, q, v):
-        snap = self.learner.robot.kinematics(q, v)
-        xdd = reference_acceleration(self.reference.at(t), snap.x, snap.xd, self.learner.gains)
-        return self.learner.predict(snap, xdd)
+    wrong = payload > 0 or np.any(np.asarray(friction) > 0)
+    loops = [
+        _run(robot, learned_controller(learner, reference, gains), reference, cycles, warmup_cycles, plant, q0, v0),
+        analytic_loop(learner, reference, q0, v0, cycles, warmup_cycles, payload, friction, gains),
+    ]
+    if wrong:
+        nominal = analytic_controller(learner, reference, gains)
+        loops.append(_run(robot, nominal, reference, cycles, warmup_cycles, plant, q0, v0))
+    return ClosedLoops(*loops)
+
+
+def analytic_loop(learner, reference, q0, v0, cycles=5, warmup_cycles=1, payload=0.0, friction=0.0, gains=None):
+    """The analytic law of the TRUE plant (``learner.robot`` with ``payload`` [kg] and viscous
+    ``friction`` [N m s/rad]) in closed loop on that plant from ``(q0, v0)``: a TrackResult,
+    or None on a simulation error."""
+    robot = learner.robot
+    true_robot = robot.with_payload(payload) if payload > 0 else robot
+    ctrl = analytic_controller(learner, reference, gains, true_robot, friction)
+    return _run(robot, ctrl, reference, cycles, warmup_cycles,
+                lambda: Simulation(robot, payload=payload, friction=friction), q0, v0)  # fmt: skip
 
 
 def joint_deviation(log_a, log_b) -> float:
@@ -142,32 +201,84 @@ def time_to_divergence(result, threshold_m: float = 0.2) -> float | None:
     return float(result.log.t[bad[0]]) if len(bad) else None
 
 
-def disagreement(learner_a, learner_b, states: States) -> np.ndarray:
-    """(d) ``||u_a - u_b|| / ||u_analytic||`` of two learned laws on shared states, shape (K,)."""
-    ua = analytic_torques(learner_a.robot, states, learner_a.metric, learner_a.posture)
-    return np.linalg.norm(learned_torques(learner_a, states) - learned_torques(learner_b, states), axis=1) / np.maximum(
-        np.linalg.norm(ua, axis=1), 1e-12
-    )
+def disagreement(learner_a, learner_b, states: States, reference_torques=None) -> np.ndarray:
+    """(d) ``||u_a - u_b|| / ||u_ref||`` of two learned laws on shared states, shape (K,);
+    ``u_ref`` the analytic torques (computed if not given)."""
+    if reference_torques is None:
+        reference_torques, _ = analytic_torques(learner_a.robot, states, learner_a.metric, learner_a.posture)
+    diff = learned_torques(learner_a, states) - learned_torques(learner_b, states)
+    return np.linalg.norm(diff, axis=1) / np.maximum(np.linalg.norm(reference_torques, axis=1), 1e-12)
 
 
-def evaluate(learner, reference, q0, v0, cycles: float = 5, warmup_cycles: float = 1, stride: int = 10) -> dict:
-    """(a)-(c) for one learner: closed loops from ``(q0, v0)``, torque errors along the learned
-    closed loop (every ``stride``-th step), task RMS of both, joint deviation. JSON-ready dict;
-    also returns the loops under ``"_loops"`` and the errors under ``"_torque_err"``."""
-    loops = closed_loops(learner, reference, q0, v0, cycles, warmup_cycles)
-    out = {"rmse_analytic_m": loops.analytic.metrics["rmse_m"]}
-    if loops.learned is None:
-        out.update(rmse_learned_m=None, joint_dev_rad=None, time_to_divergence_s=0.0)
-        err = np.array([])
-    else:
-        own = states_of(loops.learned.log, learner.robot, reference, learner.gains, stride)
-        err = torque_errors(learner, own)
-        out.update(
-            rmse_learned_m=loops.learned.metrics["rmse_m"],
-            joint_dev_rad=joint_deviation(loops.learned.log, loops.analytic.log),
-            time_to_divergence_s=time_to_divergence(loops.learned),
+class _Recording:
+    """A rate source that records its inputs ``(q_d, A, xd_ref, qd0)`` at every call."""
+
+    def __init__(self, rate) -> None:
+        self.rate, self.inputs = rate, []
+
+    def __call__(self, kin, A, xd_ref, qd0):
+        self.inputs.append((kin, A, xd_ref, qd0))
+        return self.rate(kin, A, xd_ref, qd0)
+
+
+def rate_errors(learner, inputs) -> np.ndarray:
+    """(a) for a velocity learner: ``||mu(q_d, xd_ref) - qd*|| / ||qd*||`` at each recorded
+    servo input ``(kin, A, xd_ref, qd0)``, ``qd*`` the analytic W-weighted law, shape (K,)."""
+    rate = WeightedRate(learner.config.weight)
+    out = np.empty(len(inputs))
+    for i, (kin, A, xd_ref, qd0) in enumerate(inputs):
+        qa = rate(kin, A, xd_ref, qd0).qd
+        out[i] = np.linalg.norm(learner.predict(kin, xd_ref) - qa) / max(np.linalg.norm(qa), 1e-12)
+    return out
+
+
+def evaluate(
+    learner, reference, q0, v0, cycles: float = 5, warmup_cycles: float = 1, stride: int = 10, payload=0.0, friction=0.0
+) -> dict:
+    """(a)-(c) for one learner: closed loops from ``(q0, v0)`` on the plant (see
+    :func:`closed_loops`), errors along the learned closed loop (every ``stride``-th step; torque
+    learners: against ``||u*||`` and ``||u* - h||`` of the true model; velocity learners: the
+    relative rate error), task RMS of both loops, joint deviation. JSON-ready dict; the loops
+    under ``"_loops"`` and the errors under ``"_err"``."""
+    robot = learner.robot
+    if learner.output == "velocity":
+        recording = _Recording(LearnedRate(learner))
+        learned = Controller(robot, rate_servo(learner, recording, RATE_GAIN), reference, None)
+        ana = analytic_controller(learner, reference)
+        plant = lambda: Simulation(robot)  # noqa: E731
+        loops = ClosedLoops(
+            _run(robot, learned, reference, cycles, warmup_cycles, plant, q0, v0),
+            _run(robot, ana, reference, cycles, warmup_cycles, plant, q0, v0),
         )
+        steps = int(round(warmup_cycles * reference.period / 1e-3))  # every servo input after the warm-up
+        err = rate_errors(learner, recording.inputs[steps:])
+        err_dyn = np.array([])
+    else:
+        loops = closed_loops(learner, reference, q0, v0, cycles, warmup_cycles, None, payload, friction)
+        err = err_dyn = np.array([])
+        if loops.learned is not None:
+            st = states_of(loops.learned.log, robot, reference, robot.defaults.gains, stride)
+            true_robot = robot.with_payload(payload) if payload > 0 else robot
+            ua, h = analytic_torques(true_robot, st, learner.metric, learner.posture, friction)
+            ul = learned_torques(learner, st)
+            err, err_dyn = relative(ul, ua), relative(ul - h, ua - h)
+    out = {
+        "rmse_analytic_m": None if loops.analytic is None else loops.analytic.metrics["rmse_m"],
+        "rmse_learned_m": None if loops.learned is None else loops.learned.metrics["rmse_m"],
+        "joint_drift_rad_per_cycle": None if loops.learned is None else loops.learned.metrics["joint_drift_rad_per_cycle"],
+        "joint_dev_rad": None
+        if loops.learned is None or loops.analytic is None
+        else joint_deviation(loops.learned.log, loops.analytic.log),
+        "time_to_divergence_s": 0.0 if loops.learned is None else time_to_divergence(loops.learned),
+        "n_receptive_fields": learner.fields.n_fields_,
+    }
+    if loops.analytic_nominal is not None:
+        out["rmse_analytic_nominal_m"] = loops.analytic_nominal.metrics["rmse_m"]
+    key = "rel_velocity_err" if learner.output == "velocity" else "rel_torque_err"
     s = stats(err)
-    out.update(median_rel_torque_err=s["median"], p95_rel_torque_err=s["p95"], max_rel_torque_err=s["max"])
-    out["_loops"], out["_torque_err"] = loops, err
+    out.update({f"median_{key}": s["median"], f"p95_{key}": s["p95"], f"max_{key}": s["max"]})
+    if learner.output == "torque":
+        sd = stats(err_dyn)
+        out.update(median_rel_torque_err_dynamic=sd["median"], p95_rel_torque_err_dynamic=sd["p95"])
+    out["_loops"], out["_err"] = loops, err
     return out

@@ -1,88 +1,110 @@
-r"""Online learning of operational-space control with locally weighted RWR (algorithms.md 4.4-4.7, 10).
+r"""The one online learner: locally weighted reward-weighted regression of a control law
+(Peters & Schaal, RSS 2006 / ICML 2007 / IJRR 2008; Peters & Nguyen-Tuong, ICRA 2008).
 
-The learned law is a direct inverse model ``u = mu(q, qd, xdd)`` built from
-:class:`~learning.fields.ReceptiveFields` over ``z = (q, qd)`` (or ``q`` alone, then ``qd`` is a
-linear input), each field affine in ``[xdd; z - c_k; 1]``. Every control step (spec 4.7):
+:class:`OnlineRWR` learns a direct inverse model ``y = mu(z, s)`` over
+:class:`~learning.fields.ReceptiveFields`: ``z`` the joint state the fields live on, ``s`` the
+context the local models are affine in, ``y`` the output. Every control step:
 
-1. ``u = mu(z, xdd_ref) + sigma L xi``, ``xi ~ N(0, I)``; ``L L^T = N^{-1}`` (shaped, default,
-   ``Metric.inv_factor``) or ``L = I`` (isotropic, the papers' form);
-2. the simulator applies ``u``; the sample is **relabelled** with the task acceleration it really
-   produced, ``xdd = J qacc + Jdot v`` (MuJoCo's measured ``qacc``), so every stored pair
-   ``((z, xdd), u)`` is an exact sample of the inverse dynamics whatever the policy;
-3. the immediate cost ``c = (u - u1)^T N (u - u1)`` uses the same posture preference ``u1`` as
-   the analytic reference (:class:`osc.ModelFreePosture`), and the weight subtracts the
-   **context baseline** of spec section 10, ``b = (mu_y - u1)^T N (mu_y - u1)`` with
-   ``mu_y = mu(z, xdd)`` the model's own prediction at the realised acceleration:
-   ``omega = exp(-tau (c - b))`` (exponent clipped to +-5; the spec's +-30 let single samples
-   dominate right after a field allocation). ``b`` depends only on the regression
-   inputs, so by spec 4.6 item 3 it does not bias the affine fixed point; what remains of
-   ``c - b`` is the null-space term that pulls every field toward the N-optimal resolution.
-   The literal form ``exp(-tau c)`` (``baseline=False``) fails on a gravity-loaded arm (spec 10);
-4. ``tau = S0 / S1`` with ``S0 <- beta S0 + omega``, ``S1 <- beta S1 + omega |c - b|``, clipped;
-5. the active fields are updated with weight ``w_k omega``.
+1. **act**: ``y = mu(z, s_ref) + eps`` (:meth:`OnlineRWR.act`; a field is allocated where none
+   is active), or an outside behaviour's command is :meth:`~OnlineRWR.record`-ed (babbling);
+2. the plant steps;
+3. **relabel** (:meth:`OnlineRWR.observe`): the sample is what really happened, so every stored
+   pair is an exact sample of the inverse map whatever the behaviour was;
+4. **weight**: ``omega = exp(-tau c)`` of an excess cost ``c`` of the sample (the reward);
+5. **update** the active fields with weight ``w_k omega`` (:mod:`learning.rwr`).
 
-**What the learner knows of the robot.** Kinematics only (``x``, ``J``, ``Jdot v`` from the
-snapshot: the task definition) and, where the metric needs it (``khatib``: N = M^-1,
-``resolved_acceleration``: N = M^-2), the *nominal* inertia ``M`` for the cost and the noise
-shape. It never uses ``h``, ``g`` or any other analytic dynamics: task accuracy comes from the
-relabelled data; an error in the nominal ``M`` only changes which redundancy resolution is
-chosen. ``min_torque`` (N = I) needs no model at all.
+Public extension points, each a small object (this module and :mod:`learning.weighting`):
 
-The bootstrap is motor babbling (spec 4.7, 10): a model-free joint PD tracking random sums of
-sinusoids around ``q_rest`` plus the same exploration, learning with the same reward.
+==================  ==========================================================================
+``inputs``          :class:`JointInputs`: ``z`` = ``(q, qd)`` or ``q`` (then ``qd`` may be a
+                    linear input of the context), optionally scaled by the field width
+``relabelling``     :class:`TaskAcceleration` (output torque ``u``; context the realised
+                    ``xdd = J qacc + Jdot v``) or :class:`MeasuredVelocity` (output the measured
+                    joint velocity ``v1`` after the step; context ``xd1 = J(q1) v1``)
+``weighting``       :class:`~learning.weighting.ContextBaseline`,
+                    :class:`~learning.weighting.ProjectedNullSpace`,
+                    :class:`~learning.weighting.VelocityNullSpace` (or ``None``: plain regression)
+``exploration``     :class:`~learning.exploration.Gaussian` (shaped by the metric or isotropic)
+                    or :class:`~learning.exploration.HeldWhite`
+==================  ==========================================================================
+
+:func:`make_learner` assembles them from a :class:`LearnerConfig` -- the one configuration of
+every learner, saved with it. What the learner knows of the robot: kinematics (``x``, ``J``,
+``Jdot v``: the task definition) and, for metrics that need it, the *nominal* inertia ``M`` in
+its cost and exploration shape; never ``h``, ``g`` or other analytic dynamics.
 """
 
 from __future__ import annotations
 
+import ast
 import dataclasses
+import hashlib
 import math
+from typing import NamedTuple
 
 import numpy as np
 
 from osc.metrics import get_metric
 from osc.posture import ModelFreePosture, default_posture
-from osc.references import DEFAULT_GAINS, Gains, reference_acceleration
-from robots.errors import InvalidValueError, ModelFileError, SimulationError, UnknownNameError
+from osc.velocity import get_weight
+from robots.checks import as_vector
+from robots.errors import InvalidValueError, ModelFileError, UnknownNameError
 from robots.files import load_npz, save_npz_atomic
 
+from .exploration import Gaussian, HeldWhite
 from .fields import ReceptiveFields
+from .rwr import RunningESS
+from .weighting import ContextBaseline, ProjectedNullSpace, VelocityNullSpace
 
+FILE_FORMAT = "opspace.learning.OnlineRWR/2"
+OUTPUTS = ("torque", "velocity")
 FIELD_SPACES = ("q_qd", "q")
-EXPLORATIONS = ("shaped", "isotropic")
-FILE_FORMAT = "opspace.learning.LearnedOSC/1"
+EXPLORATIONS = ("shaped", "isotropic", "held")
+WEIGHTINGS = ("baseline", "literal", "projected", "velocity")
 
 
-@dataclasses.dataclass
+# -- configuration ---------------------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
 class LearnerConfig:
-    """Hyperparameters of :class:`LearnedOSC` (spec section 10's settings are the defaults).
+    """Hyperparameters of every online learner (defaults: the planar operational-space learner).
 
     Attributes:
-        metric: ``"khatib"``, ``"resolved_acceleration"``, ``"min_torque"`` (or a Metric).
-        field_space: ``"q_qd"`` (fields over (q, qd)) or ``"q"`` (over q; qd a linear input).
+        output: ``"torque"`` (operational-space control, ``u = mu(q, qd, xdd)``) or
+            ``"velocity"`` (resolved velocity, ``qd = mu(q, xd)``).
+        metric: cost metric N of a torque learner (a name of :data:`osc.metrics.METRICS`).
+        weight: cost weight W of a velocity learner (``"identity"`` or ``"inertia"``).
+        field_space: ``"q_qd"`` (fields over (q, qd)) or ``"q"`` (over q).
+        velocity_input: with ``field_space="q"``, append ``qd`` to the context (torque learners).
+        scale_inputs: use ``z = q / width_q`` with unit widths (the local features are then
+            ``(q - c) / width``, as scaled as the context; the ridge acts evenly on them).
         width_q: field width along each joint angle [rad].
         width_qd: field width along each joint velocity [rad/s] (``"q_qd"`` only).
-        w_gen: allocation threshold of the activation.
-        w_active: blend threshold of the activation.
-        w_update: update threshold of the activation.
-        forgetting: ``lambda`` of the sufficient statistics.
+        w_gen, w_active, w_update: allocation, blend and update thresholds of the activation.
+        forgetting: ``lambda`` of the field statistics.
         ridge: ``rho`` toward each field's initial parameters.
-        sigma: exploration scale [N m^(1/2)-ish: the units of ``L xi`` times sigma are N m].
-        exploration: ``"shaped"`` (``L L^T = N^-1``) or ``"isotropic"`` (``L = I``).
+        sigma: exploration scale (torque: units of ``L xi`` times sigma are N m; velocity: rad/s).
+        exploration: ``"shaped"`` (``L L^T = N^-1``), ``"isotropic"`` or ``"held"`` (white,
+            redrawn every ``hold`` steps).
+        hold: control steps per exploration draw (``"held"``).
         reward: weight samples by the reward; False is plain regression (the ablation).
-        baseline: subtract the context baseline (spec 10); False is the literal reward.
-        tau0: initial temperature [1 / cost unit].
-        tau_min, tau_max: clip of tau.
-        beta: forgetting of the tau statistics S0, S1.
-        exponent_clip: bound of ``|tau (c - b)|`` in the weight's exponent (one outlier sample
-            with weight e^30 would dominate its fields' statistics for ~1/(1 - lambda) steps).
+        weighting: ``"baseline"`` (context baseline, adaptive tau), ``"literal"`` (``exp(-tau c)``,
+            adaptive tau), ``"projected"`` (projected null-space cost, fixed ``tau sigma^2``) or
+            ``"velocity"`` (velocity null-space cost, fixed ``tau sigma^2``).
+        tau0, tau_min, tau_max, beta: the adaptive temperature (:class:`~learning.rwr.AdaptiveTemperature`).
+        tau_sigma2: ``tau sigma^2`` of the fixed temperature.
+        exponent_clip: bound of the weight's exponent.
         q_rest: posture [rad], shape (n,); default ``robot.q_home``.
-        kp0, kd0: posture gains of ``u1 = -kp0 (q - q_rest) - kd0 qd`` [N m/rad, N m s/rad],
-            scalars or per joint. All three None: :func:`osc.posture.default_posture`, the
-            posture the analytic controllers use (so learned and analytic share ``u1``).
+        kp0, kd0: posture gains [N m/rad], [N m s/rad] of a torque learner; None: the robot's
+            (:func:`osc.posture.default_posture`, the analytic controllers' posture).
+        k0: posture gain [1/s] of ``qd0 = -k0 (q - q_rest)`` (velocity learners).
     """
 
+    output: str = "torque"
     metric: str = "khatib"
+    weight: str = "identity"
     field_space: str = "q_qd"
+    velocity_input: bool = True
+    scale_inputs: bool = False
     width_q: float = 0.1
     width_qd: float = 0.5
     w_gen: float = 0.3
@@ -92,167 +114,283 @@ class LearnerConfig:
     ridge: float = 1e-2
     sigma: float = 0.3
     exploration: str = "shaped"
+    hold: int = 10
     reward: bool = True
-    baseline: bool = True
+    weighting: str = "baseline"
     tau0: float = 0.1
     tau_min: float = 1e-4
     tau_max: float = 1e3
     beta: float = 0.999
+    tau_sigma2: float = 0.5
     exponent_clip: float = 5.0
     q_rest: tuple | None = None
     kp0: float | tuple | None = None
     kd0: float | tuple | None = None
+    k0: float = 2.0
 
-    def validate(self) -> None:
-        if self.field_space not in FIELD_SPACES:
-            raise UnknownNameError("field space", self.field_space, FIELD_SPACES)
-        if self.exploration not in EXPLORATIONS:
-            raise UnknownNameError("exploration", self.exploration, EXPLORATIONS)
+    def __post_init__(self) -> None:
+        for name, valid in (
+            ("output", OUTPUTS),
+            ("field_space", FIELD_SPACES),
+            ("exploration", EXPLORATIONS),
+            ("weighting", WEIGHTINGS),
+        ):
+            if getattr(self, name) not in valid:
+                raise UnknownNameError(name.replace("_", " "), getattr(self, name), valid)
         get_metric(self.metric)
-        for name in ("width_q", "width_qd", "tau0", "tau_min", "tau_max"):
+        get_weight(self.weight)
+        for name in ("width_q", "width_qd", "tau0", "tau_min", "tau_max", "tau_sigma2", "exponent_clip"):
             val = getattr(self, name)
-            if not (math.isfinite(val) and val > 0):
-                raise InvalidValueError(f"{name}: expected a finite value > 0, got {val}")
-        if not (math.isfinite(self.sigma) and self.sigma >= 0):
-            raise InvalidValueError(f"sigma: expected a finite value >= 0, got {self.sigma}")
+            if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
+                raise InvalidValueError(f"{name}: expected a finite number > 0, got {val!r}")
+        for name in ("sigma", "ridge", "k0"):
+            val = getattr(self, name)
+            if not (isinstance(val, (int, float)) and math.isfinite(val) and val >= 0):
+                raise InvalidValueError(f"{name}: expected a finite number >= 0, got {val!r}")
+        if self.tau_min > self.tau_max:
+            raise InvalidValueError(f"tau_min, tau_max: expected tau_min <= tau_max, got {self.tau_min}, {self.tau_max}")
         if not 0 < self.beta < 1:
             raise InvalidValueError(f"beta: expected 0 < beta < 1, got {self.beta}")
+        if not 0 < self.forgetting <= 1:
+            raise InvalidValueError(f"forgetting: expected 0 < lambda <= 1, got {self.forgetting}")
+        if not (0 < self.w_active <= self.w_update < self.w_gen < 1):
+            raise InvalidValueError(
+                f"expected 0 < w_active <= w_update < w_gen < 1, got {self.w_active}, {self.w_update}, {self.w_gen}"
+            )
+        if isinstance(self.hold, bool) or int(self.hold) != self.hold or self.hold < 1:
+            raise InvalidValueError(f"hold: expected an integer >= 1 control steps, got {self.hold!r}")
+        for name in ("reward", "velocity_input", "scale_inputs"):
+            if not isinstance(getattr(self, name), bool):
+                raise InvalidValueError(f"{name}: expected True or False, got {getattr(self, name)!r}")
+        velocity = self.output == "velocity"
+        if velocity != (self.weighting == "velocity"):
+            raise InvalidValueError(
+                f"weighting {self.weighting!r} does not fit output {self.output!r}: "
+                "use weighting='velocity' exactly for output='velocity'"
+            )
 
 
-class LearnedOSC:
-    r"""The online learner and the learned law (see the module docstring).
+KINDS = {
+    "osc": {},
+    "resolved_velocity": {
+        "output": "velocity",
+        "weighting": "velocity",
+        "exploration": "held",
+        "field_space": "q",
+        "scale_inputs": True,
+        "velocity_input": False,
+        "width_q": 0.05,
+        "forgetting": 0.9999,
+        "sigma": 0.05,
+    },
+}
+"""The learner kinds: operational-space control (a torque law, :class:`LearnerConfig`'s defaults)
+and resolved velocity (a joint-velocity law over fields in ``q``, relabelled with the measured
+velocity, exploration white and held, the velocity null-space weighting). A robot's tuned
+settings (``robot.defaults.learner[kind]``) go on top."""
 
-    Args:
-        robot: :class:`robots.Robot` (kinematics and the nominal M only are used).
-        config: :class:`LearnerConfig`; keyword overrides are applied on top of it.
-        seed: seed or ``numpy.random.Generator`` of the exploration noise.
 
-    Use ``command(snap, xdd_ref)`` then ``observe(qacc)`` once per step to learn;
-    ``predict(snap, xdd)`` is the pure learned law (no exploration, no learning). As a
-    controller ``u = learner(t, q, v)`` it tracks ``self.reference`` with exploration off.
+def kind_config(kind: str, robot=None, **overrides) -> LearnerConfig:
+    """The :class:`LearnerConfig` of learner ``kind`` (:data:`KINDS`), with ``robot``'s tuned
+    settings and then ``overrides`` on top (unknown fields raise UnknownNameError)."""
+    if kind not in KINDS:
+        raise UnknownNameError("learner kind", kind, KINDS)
+    tuned = {} if robot is None else dict(robot.defaults.learner.get(kind, {}))
+    tuned = {k: v for k, v in tuned.items() if not isinstance(v, dict)}  # sub-tables are schedules
+    fields = {**KINDS[kind], **tuned, **overrides}
+    valid = config_fields()
+    for key in fields:
+        if key not in valid:
+            raise UnknownNameError("learner setting", key, tuple(valid))
+    return LearnerConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in fields.items()})
+
+
+def config_fields() -> dict[str, type]:
+    """``{field name: type of its default}`` of :class:`LearnerConfig` (for typed ``--set``)."""
+    return {f.name: type(f.default) for f in dataclasses.fields(LearnerConfig)}
+
+
+# -- inputs and relabelling --------------------------------------------------------------------------
+class JointInputs:
+    """Field input ``z`` and extra linear inputs of the context, from a snapshot.
+
+    ``field_space="q_qd"``: ``z = (q, qd)`` with widths ``(width_q, width_qd)``;
+    ``"q"``: ``z = q`` (or ``q / width_q`` with unit widths when ``scale``), and ``qd``
+    appended to the context when ``velocity_input``.
     """
 
-    def __init__(
-        self, robot, config: LearnerConfig | None = None, seed=None, reference=None, gains=DEFAULT_GAINS, **overrides
-    ):
-        cfg = dataclasses.replace(config or LearnerConfig(), **overrides)
-        cfg.validate()
-        self.robot, self.config = robot, cfg
-        self.metric = get_metric(cfg.metric)
-        n, m = robot.nv, robot.m
-        self.n, self.m = n, m
-        if cfg.q_rest is None and cfg.kp0 is None and cfg.kd0 is None:
-            self.posture = default_posture(robot, self.metric.name)
+    def __init__(self, n: int, field_space: str, width_q: float, width_qd: float, velocity_input: bool, scale: bool):
+        self.field_space, self.scale = field_space, scale
+        self.velocity_input = velocity_input and field_space == "q"
+        if field_space == "q_qd":
+            self.widths = np.r_[np.full(n, width_q), np.full(n, width_qd)]
         else:
-            q_rest = robot.q_home if cfg.q_rest is None else np.asarray(cfg.q_rest, dtype=float)
-            self.posture = ModelFreePosture(
-                q_rest, 25.0 if cfg.kp0 is None else cfg.kp0, 10.0 if cfg.kd0 is None else cfg.kd0
-            )
-        if cfg.field_space == "q_qd":
-            widths = np.r_[np.full(n, cfg.width_q), np.full(n, cfg.width_qd)]
-            n_ctx = m
-        else:
-            widths, n_ctx = np.full(n, cfg.width_q), m + n
-        self.fields = ReceptiveFields(
-            widths, n_ctx, n, cfg.w_gen, cfg.w_active, cfg.w_update, cfg.forgetting, cfg.ridge
-        )
-        self.reference, self.gains = reference, Gains(*gains)
+            self.widths = np.ones(n) if scale else np.full(n, width_q)
+        self.width_q = width_q
+        self.n_extra = n if self.velocity_input else 0
+
+    def z(self, snap) -> np.ndarray:
+        if self.field_space == "q_qd":
+            return np.concatenate([snap.q, snap.v])
+        return snap.q / self.width_q if self.scale else snap.q
+
+    def context(self, s, snap) -> np.ndarray:
+        """The model's context: ``s`` (task acceleration or velocity), plus ``qd`` if configured."""
+        return np.concatenate([s, snap.v]) if self.velocity_input else s
+
+
+class Pending(NamedTuple):
+    """A command awaiting its outcome: snapshot, active fields, output, exploration scale used,
+    and whether its sample is reward-weighted."""
+
+    snap: object
+    local: object
+    y: np.ndarray
+    scale: float
+    rewarded: bool
+
+
+class Sample(NamedTuple):
+    """One relabelled sample: the snapshot it belongs to, its active fields, the context it
+    realised, its output label, and the pending command it came from (None: none)."""
+
+    snap: object
+    local: object
+    s: np.ndarray
+    y: np.ndarray
+    pending: Pending | None
+
+
+class TaskAcceleration:
+    """Relabel a torque command with the task acceleration it produced,
+    ``xdd = J qacc + Jdot v`` (the simulator's measured ``qacc``), and the torque applied."""
+
+    output = "torque"
+
+    def sample(self, learner, pending: Pending, qacc, next_snap, applied) -> Sample | None:
+        if pending is None:
+            raise InvalidValueError("observe() needs an act() or record() first")
+        snap = pending.snap
+        y = pending.y if applied is None else as_vector(applied, learner.n, "applied torque")
+        xdd = snap.J @ as_vector(qacc, learner.n, "qacc") + snap.Jdot_v
+        return Sample(snap, pending.local, learner.inputs.context(xdd, snap), y, pending)
+
+
+class MeasuredVelocity:
+    """Relabel with the measured state after the step: the joint velocity ``v1`` at ``q1`` and
+    the task velocity it produced, ``xd1 = J(q1) v1`` (an exact kinematic identity; the
+    commanded velocity would leave the servo's inconsistency in the labels)."""
+
+    output = "velocity"
+
+    def sample(self, learner, pending, qacc, next_snap, applied) -> Sample:
+        if next_snap is None:
+            raise InvalidValueError("a velocity learner observes the snapshot after the step (next_snap)")
+        local = learner.fields.locate(learner.inputs.z(next_snap))
+        return Sample(next_snap, local, next_snap.J @ next_snap.v, np.asarray(next_snap.v), None)
+
+
+# -- the learner -------------------------------------------------------------------------------------
+class OnlineRWR:
+    r"""The online learner (module docstring).
+
+    Args:
+        robot: :class:`robots.Robot` (kinematics, and the nominal M where the metric needs it).
+        fields: the :class:`~learning.fields.ReceptiveFields` bank.
+        inputs: :class:`JointInputs`.
+        relabelling: :class:`TaskAcceleration` or :class:`MeasuredVelocity`.
+        weighting: a weighting of :mod:`learning.weighting`, or None (plain regression).
+        exploration: an exploration of :mod:`learning.exploration`.
+        config: the :class:`LearnerConfig` it was made from (kept for saving), optional.
+        seed: seed or ``numpy.random.Generator`` of the exploration noise.
+
+    Learned state: ``fields``, ``samples``, the weighting's temperature, ``ess``.
+    """
+
+    def __init__(self, robot, fields, inputs, relabelling, weighting, exploration, config=None, seed=None) -> None:
+        self.robot, self.fields, self.inputs = robot, fields, inputs
+        self.relabelling, self.weighting, self.exploration = relabelling, weighting, exploration
+        self.config = config
+        self.n, self.m = robot.nv, robot.m
+        self.output = relabelling.output
         self.rng = np.random.default_rng(seed)
-        self.tau = cfg.tau0
-        self._S0, self._S1 = 1.0, 1.0 / cfg.tau0
-        self._E1, self._E2, self._E0 = 1.0, 1.0, 1.0  # forgotten sums of omega, omega^2, 1 (ESS)
-        self._pending = None
-        self.last_omega = 1.0
+        self.ess = RunningESS(config.beta if config is not None else 0.999)
         self.samples = 0
+        self.last_omega = 1.0
+        self.last_support = 0.0
+        self._pending: Pending | None = None
 
-    # -- the law ---------------------------------------------------------------------------------
-    def _inputs(self, snap):
-        if self.config.field_space == "q_qd":
-            return np.concatenate([snap.q, snap.v]), None
-        return snap.q, snap.v
+    # -- the law -----------------------------------------------------------------------------------
+    def predict(self, snap, s) -> np.ndarray:
+        """The learned law ``mu(z, s)`` at snapshot ``snap`` and context ``s`` (task acceleration
+        [m/s^2] or velocity [m/s], shape (m,)): torque [N m] or joint velocity [rad/s], shape
+        (n,); zero where no field is active (see :meth:`support`). No allocation, no learning."""
+        local = self.fields.locate(self.inputs.z(snap), allocate=False)
+        return local.predict(self.inputs.context(as_vector(s, self.m, "context"), snap))
 
-    def _ctx(self, xdd, extra):
-        return xdd if extra is None else np.concatenate([xdd, extra])
+    def predict_supported(self, snap, s) -> tuple[np.ndarray, float]:
+        """:meth:`predict` and its support (the largest active field's activation [-], 0 where
+        none is active) from one pass over the fields."""
+        local = self.fields.locate(self.inputs.z(snap), allocate=False)
+        return local.predict(self.inputs.context(s, snap)), (float(local.w.max()) if len(local.w) else 0.0)
 
-    def predict(self, snap, xdd) -> np.ndarray:
-        """The learned law ``u = mu(q, qd, xdd)`` [N m], shape (n,), at snapshot ``snap`` and task
-        acceleration ``xdd`` [m/s^2], shape (m,). Zero where no field is active."""
-        z, extra = self._inputs(snap)
-        return self.fields.predict(z, self._ctx(np.asarray(xdd, dtype=float), extra))
+    def support(self, snap) -> float:
+        """Largest field activation at ``snap`` (0: no data near it) [-]."""
+        w = self.fields.activations(self.inputs.z(snap))
+        return float(w.max()) if len(w) else 0.0
 
-    def command(self, snap, xdd_ref, explore: bool = True) -> np.ndarray:
-        """The command for this step, ``mu(z, xdd_ref) + sigma L xi`` [N m], shape (n,); allocates
-        a field if needed and remembers what :meth:`observe` needs."""
-        z, extra = self._inputs(snap)
-        local = self.fields.locate(z)
-        u = local.predict(self._ctx(xdd_ref, extra))
-        return self._explore(snap, u, local, xdd_ref, extra, explore)
+    def explore(self, snap, scale: float | None = None) -> np.ndarray:
+        """One exploration draw at ``snap`` with scale ``scale`` (default ``config.sigma``)."""
+        return self.exploration.sample(self, snap, self.sigma if scale is None else scale)
 
-    def _explore(self, snap, u, local, xdd_ref, extra, explore):
-        if explore and self.config.sigma > 0:
-            xi = self.rng.standard_normal(self.n)
-            u = u + self.config.sigma * (
-                self.metric.inv_factor(snap) @ xi if self.config.exploration == "shaped" else xi
-            )
-        self._pending = (snap, local, u, xdd_ref, extra)
-        return u
+    @property
+    def sigma(self) -> float:
+        """The configured exploration scale."""
+        return self.config.sigma if self.config is not None else self.exploration.sigma
 
-    def record(self, snap, u) -> None:
-        """Remember an externally chosen command ``u`` (e.g. the babbling PD) for :meth:`observe`."""
-        z, extra = self._inputs(snap)
-        self._pending = (snap, self.fields.locate(z), np.asarray(u, dtype=float), None, extra)
+    def act(self, snap, s, explore: bool = True, scale: float | None = None) -> np.ndarray:
+        """``mu(z, s) + eps`` (``eps`` zero unless ``explore``), shape (n,); allocates a field at
+        ``z`` if none reaches ``w_gen`` and remembers the command for :meth:`observe`."""
+        local = self.fields.locate(self.inputs.z(snap))
+        y = local.predict(self.inputs.context(s, snap))
+        self.last_support = float(local.w.max()) if len(local.w) else 0.0
+        scale = self.sigma if scale is None else scale
+        if explore and scale > 0:
+            y = y + self.exploration.sample(self, snap, scale)
+        self._pending = Pending(snap, local, y, scale, True)
+        return y
 
-    def observe(self, qacc) -> float:
-        """Learn from the pending command: relabel with ``xdd = J qacc + Jdot v`` (``qacc``
-        [rad/s^2], shape (n,), the simulator's measured acceleration) and update the active
+    def record(self, snap, y, scale: float | None = None, rewarded: bool = True) -> None:
+        """Remember an outside behaviour's command ``y`` (babbling) for :meth:`observe`;
+        ``scale`` is the exploration scale it used, ``rewarded`` whether to weight its sample."""
+        local = self.fields.locate(self.inputs.z(snap))
+        self._pending = Pending(snap, local, np.asarray(y, dtype=float), self.sigma if scale is None else scale, rewarded)
+
+    def observe(self, qacc=None, next_snap=None, applied=None) -> float:
+        """Learn from the step just taken: relabel (``qacc`` [rad/s^2], shape (n,), the measured
+        acceleration; ``next_snap`` the snapshot after the step; ``applied`` the torque actually
+        applied [N m] if it differs from the command, e.g. clipped), weight, update the active
         fields. Returns the sample weight ``omega``."""
-        if self._pending is None:
-            raise InvalidValueError("observe() needs a command() or record() first")
-        snap, local, u, _, extra = self._pending
+        sample = self.relabelling.sample(self, self._pending, qacc, next_snap, applied)
         self._pending = None
-        xdd = snap.J @ qacc + snap.Jdot_v
-        s = self._ctx(xdd, extra)
-        omega = self._weight(snap, u, local.predict(s)) if self.config.reward else 1.0
-        self.fields.update(local, s, u, omega)
+        rewarded = self.weighting is not None and (sample.pending is None or sample.pending.rewarded)
+        omega = self.weighting(self, sample) if rewarded else 1.0
+        if rewarded:
+            self.ess.update(omega)
+        self.fields.update(sample.local, sample.s, sample.y, omega)
         self.samples += 1
         self.last_omega = omega
         return omega
 
-    def _weight(self, snap, u, mu_y) -> float:
-        cfg = self.config
-        u1 = self.posture(snap)
-        N = self.metric.matrix(snap)
-        e = u - u1
-        c = float(e @ N @ e)
-        if cfg.baseline:
-            eb = mu_y - u1
-            c -= float(eb @ N @ eb)
-        clip = cfg.exponent_clip
-        omega = math.exp(max(-clip, min(clip, -self.tau * c)))
-        b = cfg.beta
-        self._S0 = b * self._S0 + omega
-        self._S1 = b * self._S1 + omega * abs(c)
-        self.tau = min(max(self._S0 / self._S1, cfg.tau_min), cfg.tau_max)
-        self._E0, self._E1, self._E2 = b * self._E0 + 1.0, b * self._E1 + omega, b * self._E2 + omega * omega
-        return omega
+    @property
+    def tau(self) -> float:
+        """Current reward temperature [1/cost unit] (NaN without a weighting)."""
+        return self.weighting.tau if self.weighting is not None else math.nan
 
     @property
     def ess_fraction(self) -> float:
-        """Running effective sample size of the reward weights over the recent window, as a
-        fraction of the window (1: uniform weights; near 0: a few samples dominate)."""
-        return self._E1 * self._E1 / (self._E2 * self._E0)
-
-    def xdd_ref(self, t: float, snap) -> np.ndarray:
-        """Desired task acceleration [m/s^2] of ``self.reference`` at time ``t`` [s]."""
-        return reference_acceleration(self.reference.at(t), snap.x, snap.J @ snap.v, self.gains)
-
-    def __call__(self, t: float, q, v) -> np.ndarray:
-        """Controller interface ``u = learner(t, q, v)``: the learned law on ``self.reference``,
-        exploration and learning off."""
-        if self.reference is None:
-            raise InvalidValueError("LearnedOSC has no reference to track: pass reference= or set .reference")
-        snap = self.robot.kinematics(q, v)
-        return self.predict(snap, self.xdd_ref(t, snap))
+        """Running effective sample size of the recent weights as a fraction of the window."""
+        return self.ess.fraction
 
     def summary(self) -> dict:
         """Learner state for reports: fields, temperature, ESS fraction, samples seen."""
@@ -263,214 +401,99 @@ class LearnedOSC:
             "samples": self.samples,
         }
 
-    # -- persistence -----------------------------------------------------------------------------
+    def __repr__(self) -> str:
+        return f"OnlineRWR({self.output}, {self.fields!r}, weighting={self.weighting!r})"
+
+    # -- persistence -------------------------------------------------------------------------------
     def save(self, path) -> None:
-        """Write the learned law to ``path`` (.npz) atomically. :meth:`load` restores
-        identical predictions."""
-        cfg = {k: v for k, v in dataclasses.asdict(self.config).items()}
-        cfg.update(q_rest=self.posture.q_rest.tolist(), kp0=self.posture.kp.tolist(), kd0=self.posture.kd.tolist())
-        if not isinstance(cfg["metric"], str):
-            raise InvalidValueError("save: only named metrics can be saved")
+        """Write the learner to ``path`` (.npz) atomically; :func:`load` restores identical
+        predictions and learning state, and refuses another robot."""
+        if self.config is None:
+            raise InvalidValueError("save: only learners made by make_learner (with a LearnerConfig) can be saved")
         arrays = self.fields.state()
+        running = [self.samples, self.ess.E0, self.ess.E1, self.ess.E2]
         arrays.update(
             format=np.array(FILE_FORMAT),
             robot=np.array(self.robot.name),
+            fingerprint=np.array(robot_fingerprint(self.robot)),
             shape=np.array([self.n, self.m]),
-            config=np.array(repr(cfg)),
-            gains=np.array(list(self.gains), dtype=float),
-            tau=np.array(self.tau),
-            running=np.array([self._S0, self._S1, self._E0, self._E1, self._E2, self.samples], dtype=float),
+            config=np.array(repr(dataclasses.asdict(self.config))),
+            running=np.array(running, dtype=float),
+            weighting=np.array(self.weighting.state() if self.weighting is not None else [], dtype=float),
         )
         save_npz_atomic(path, arrays)
 
-    @classmethod
-    def load(cls, path, robot, reference=None) -> LearnedOSC:
-        """Read a learner written by :meth:`save` for ``robot``; a corrupt file, another
-        format or a model of another robot raise :class:`~robots.errors.ModelFileError`."""
-        import ast
 
-        arrays = load_npz(path, ("format", "robot", "shape", "config", "gains", "tau"))
-        if str(arrays["format"]) != FILE_FORMAT:
-            raise ModelFileError(f"{path}: format {str(arrays['format'])!r}, expected {FILE_FORMAT!r}")
-        if str(arrays["robot"]) != robot.name or arrays["shape"].tolist() != [robot.nv, robot.m]:
-            raise ModelFileError(
-                f"{path}: a model of robot {str(arrays['robot'])!r} (n, m) = {arrays['shape'].tolist()}, "
-                f"expected {robot.name!r} ({robot.nv}, {robot.m})"
-            )
-        try:
-            cfg = LearnerConfig(**ast.literal_eval(str(arrays["config"])))
-        except (ValueError, SyntaxError, TypeError) as exc:
-            raise ModelFileError(f"{path}: unreadable learner configuration ({exc})") from exc
-        learner = cls(robot, cfg, reference=reference, gains=Gains(*arrays["gains"].tolist()))
-        fields = ReceptiveFields.from_state(arrays)
-        if fields.n_features != learner.fields.n_features or fields.n_z != learner.fields.n_z:
-            raise ModelFileError(f"{path}: receptive fields do not match the configuration")
-        learner.fields = fields
-        learner.tau = float(arrays["tau"])
-        if "running" in arrays and arrays["running"].shape == (6,):
-            s0, s1, e0, e1, e2, samples = arrays["running"].tolist()
-            learner._S0, learner._S1, learner._E0, learner._E1, learner._E2 = s0, s1, e0, e1, e2
-            learner.samples = int(samples)
-        return learner
+def robot_fingerprint(robot) -> str:
+    """A short hash of what a learned law depends on: joint count, task rows, limits, masses."""
+    parts = [robot.nv, robot.task_rows, robot.q_min, robot.q_max, [i.mass for i in robot.model.inertias]]
+    return hashlib.sha1(repr([np.round(np.asarray(p, dtype=float), 9).tolist() for p in parts]).encode()).hexdigest()[:16]
 
 
-# -- training ------------------------------------------------------------------------------------
-@dataclasses.dataclass
-class Babbling:
-    """Motor babbling (spec 10): joint PID ``u = kp e + kd de/dt + ki int e``, ``e = q_b - q``, [N m] tracking
-    ``q_b = q_rest + sum_j a_j sin(2 pi f_j t + phi_j)`` per joint (``n_sines`` terms with
-    amplitudes uniform in [0, amplitude] rad and frequencies uniform in [f_min, f_max] Hz), plus
-    the learner's exploration. A linear window ramps the excursion in and out so the arm
-    starts and ends at rest near ``q_rest``; the integral term (model-free, not in the spec's
-    prototype) removes the gravity sag of the PD (0.16 m at the tool on planar3), so the
-    learned law takes over on the reference instead of 0.16 m away from it."""
-
-    amplitude: float = 0.15
-    f_min: float = 0.05
-    f_max: float = 0.4
-    n_sines: int = 3
-    kp: float = 300.0
-    kd: float = 35.0
-    ki: float = 300.0
-    ramp_s: float = 2.0
-
-    def plan(self, q_rest, duration, rng):
-        n = len(q_rest)
-        a = rng.uniform(0, self.amplitude, (self.n_sines, n)) / math.sqrt(self.n_sines)
-        f = rng.uniform(self.f_min, self.f_max, (self.n_sines, n))
-        ph = rng.uniform(0, 2 * math.pi, (self.n_sines, n))
-        w = 2 * math.pi * f
-
-        def target(t):
-            ramp = min(1.0, t / self.ramp_s, max(0.0, (duration - t) / self.ramp_s))
-            s = np.sin(w * t + ph)
-            return q_rest + ramp * (a * s).sum(0), ramp * (a * w * np.cos(w * t + ph)).sum(0)
-
-        return target
-
-
-@dataclasses.dataclass
-class History:
-    """Learning curve, one row per ``every`` steps: time [s], phase (0 babbling, 1 tracking),
-    task error [m], fields, tau, ESS fraction."""
-
-    t: list = dataclasses.field(default_factory=list)
-    phase: list = dataclasses.field(default_factory=list)
-    err: list = dataclasses.field(default_factory=list)
-    fields: list = dataclasses.field(default_factory=list)
-    tau: list = dataclasses.field(default_factory=list)
-    ess: list = dataclasses.field(default_factory=list)
-    diverged_at: float | None = None
-    """Simulated time [s] after hand-over at which tracking diverged (None: it did not)."""
-
-    def arrays(self) -> dict:
-        return {k: np.asarray(getattr(self, k)) for k in ("t", "phase", "err", "fields", "tau", "ess")}
-
-    def add(self, t: float, phase: int, err: float, learner) -> None:
-        """Append one row: time [s], phase, task error [m] and the learner's state."""
-        self.t.append(t)
-        self.phase.append(phase)
-        self.err.append(err)
-        self.fields.append(learner.fields.n_fields_)
-        self.tau.append(learner.tau)
-        self.ess.append(learner.ess_fraction)
-
-
-class SoftStart:
-    r"""``reference`` on a clock that starts at rest: ``x_d(s(t))`` with
-    ``s'(t) = (1 - cos(pi t / T)) / 2`` for ``t < T`` (``T = ramp_s``), then ``s = t - T / 2``.
-
-    Desired velocity and acceleration start at zero (``xd = x_d' s'``,
-    ``xdd = x_d'' s'^2 + x_d' s''``), so the learned law takes over from babbling without the
-    step in ``xdd_ref`` (``K_d |xd_d(0)|`` ~ 18 m/s^2 on the planar figure-eight) that would throw
-    the arm out of the babbled states. With ``T`` = two periods, the phase after the ramp is
-    that of ``reference`` at the same time modulo a period.
-    """
-
-    def __init__(self, reference, ramp_s: float) -> None:
-        if not (math.isfinite(ramp_s) and ramp_s >= 0):
-            raise InvalidValueError(f"ramp_s: expected a finite value >= 0 s, got {ramp_s}")
-        self.reference, self.ramp_s = reference, float(ramp_s)
-        self.period = getattr(reference, "period", math.inf)
-
-    def at(self, t: float):
-        T = self.ramp_s
-        if t >= T:
-            return self.reference.at(t - T / 2)
-        a = math.pi * t / T
-        s = t / 2 - T / (2 * math.pi) * math.sin(a)
-        sd, sdd = (1 - math.cos(a)) / 2, math.pi / (2 * T) * math.sin(a)
-        tg = self.reference.at(s)
-        return type(tg)(tg.x, tg.xd * sd, tg.xdd * sd * sd + tg.xd * sdd)
-
-
-DIVERGED_ERR_M = 0.2
-"""Task error [m] beyond which an online run counts as diverged (the figure-eight spans 0.8 m)."""
-
-
-def train(
-    learner: LearnedOSC,
-    sim,
-    reference,
-    babble_s: float = 60.0,
-    track_s: float = 300.0,
-    babbling: Babbling | None = None,
-    seed=None,
-    progress=None,
-    every: int = 100,
-    ramp_s: float = 8.0,
-    hold_s: float = 0.0,
-) -> History:
-    """Babble for ``babble_s`` then learn online while tracking ``reference`` for ``track_s`` [s].
-
-    The reference clock starts at hand-over (``t_ref = sim.time - babble_s``) through
-    :class:`SoftStart` with ``ramp_s`` (0: none), so at the end of the run the reference is at
-    ``reference.at(track_s - ramp_s / 2)``; with ``ramp_s`` two periods and ``track_s`` whole
-    periods that is phase 0, where :func:`learning.consistency.closed_loops` starts. With
-    ``hold_s`` > 0 the learned law first holds the reference's start point ``x_d(0)`` at rest
-    for ``hold_s`` (on-policy learning in a calm regime: the reward settles the null space
-    before the arm moves; the figure-eight then starts ``hold_s`` later). The run stops
-    early when tracking diverges (task error > :data:`DIVERGED_ERR_M`, or a simulation error);
-    ``History.diverged_at`` then says when. ``progress(dt_sim, learner, err)`` is called every
-    ``every`` steps (e.g. a tqdm bar).
-    """
-    robot, dt = learner.robot, sim.dt
-    rng = np.random.default_rng(seed)
-    plan = (babbling or Babbling()).plan(learner.posture.q_rest, babble_s, rng)
-    bab = babbling or Babbling()
-    learner.reference = reference
-    schedule = SoftStart(reference, ramp_s) if ramp_s > 0 else reference
-    start = reference.at(0.0)
-    hold = type(start)(start.x, np.zeros_like(start.xd), np.zeros_like(start.xdd))
-    hist = History()
-    n_b, n_t = int(round(babble_s / dt)), int(round(track_s / dt))
-    err = 0.0
-    e_int = np.zeros(robot.nv)
-    for k in range(n_b + n_t):
-        t = sim.time
-        snap = robot.kinematics(sim.q, sim.v)
-        if k < n_b:
-            qb, qdb = plan(t)
-            e_int += (qb - snap.q) * dt
-            u = bab.kp * (qb - snap.q) + bab.kd * (qdb - snap.v) + bab.ki * e_int
-            u = learner._explore(snap, u, None, None, None, True) if learner.config.sigma > 0 else u
-            learner.record(snap, u)
+def make_learner(robot, config: LearnerConfig | None = None, seed=None, **overrides) -> OnlineRWR:
+    """The :class:`OnlineRWR` a :class:`LearnerConfig` describes (``overrides`` on top of it)."""
+    cfg = dataclasses.replace(config or LearnerConfig(), **overrides)
+    n, m = robot.nv, robot.m
+    inputs = JointInputs(n, cfg.field_space, cfg.width_q, cfg.width_qd, cfg.velocity_input, cfg.scale_inputs)
+    fields = ReceptiveFields(
+        inputs.widths, m + inputs.n_extra, n, cfg.w_gen, cfg.w_active, cfg.w_update, cfg.forgetting, cfg.ridge
+    )
+    q_rest = robot.q_home if cfg.q_rest is None else as_vector(cfg.q_rest, n, "q_rest")
+    if cfg.output == "velocity":
+        relabelling = MeasuredVelocity()
+        weighting = VelocityNullSpace(get_weight(cfg.weight), cfg.k0, q_rest, cfg.tau_sigma2, cfg.sigma)
+    else:
+        relabelling = TaskAcceleration()
+        metric = get_metric(cfg.metric)
+        if cfg.q_rest is None and cfg.kp0 is None and cfg.kd0 is None:
+            posture = default_posture(robot, metric)
         else:
-            t_ref = t - n_b * dt
-            target = hold if t_ref < hold_s else schedule.at(t_ref - hold_s)
-            err = float(np.linalg.norm(target.x - snap.x))
-            if err > DIVERGED_ERR_M or not math.isfinite(err):
-                hist.diverged_at = t_ref
-                break
-            u = learner.command(snap, reference_acceleration(target, snap.x, snap.J @ snap.v, learner.gains))
-        try:
-            sim.step(u)
-        except SimulationError:
-            hist.diverged_at = t - n_b * dt if k >= n_b else 0.0
-            break
-        learner.observe(sim.qacc)
-        if k % every == every - 1:
-            hist.add(sim.time, int(k >= n_b), err, learner)
-            if progress is not None:
-                progress(every * dt, learner, err)
-    return hist
+            kp, kd = robot.defaults.posture.gains(metric)
+            posture = ModelFreePosture(q_rest, kp if cfg.kp0 is None else cfg.kp0, kd if cfg.kd0 is None else cfg.kd0)
+        if cfg.weighting == "projected":
+            weighting = ProjectedNullSpace(metric, posture, cfg.tau_sigma2, cfg.exponent_clip, cfg.beta)
+        else:
+            weighting = ContextBaseline(
+                metric, posture, cfg.weighting == "baseline", cfg.tau0, cfg.tau_min, cfg.tau_max, cfg.beta,
+                cfg.exponent_clip,
+            )  # fmt: skip
+    if cfg.exploration == "held":
+        exploration = HeldWhite(cfg.sigma, cfg.hold)
+    else:
+        exploration = Gaussian(None if cfg.output == "velocity" else get_metric(cfg.metric), cfg.exploration == "shaped")
+    learner = OnlineRWR(robot, fields, inputs, relabelling, weighting if cfg.reward else None, exploration, cfg, seed)
+    learner.posture = getattr(weighting, "posture", None)
+    learner.metric = getattr(weighting, "metric", None)
+    learner.q_rest = q_rest
+    return learner
+
+
+def load(path, robot, seed=None) -> OnlineRWR:
+    """Read a learner written by :meth:`OnlineRWR.save` for ``robot``. A corrupt file, another
+    format, a crafted field or a model of another robot raise :class:`~robots.errors.ModelFileError`."""
+    arrays = load_npz(path, ("format", "robot", "fingerprint", "shape", "config", "running", "weighting"))
+    if str(arrays["format"]) != FILE_FORMAT:
+        raise ModelFileError(f"{path}: format {str(arrays['format'])!r}, expected {FILE_FORMAT!r}")
+    if str(arrays["fingerprint"]) != robot_fingerprint(robot) or arrays["shape"].tolist() != [robot.nv, robot.m]:
+        raise ModelFileError(
+            f"{path}: a model of robot {str(arrays['robot'])!r} (n, m) = {arrays['shape'].tolist()}, "
+            f"fingerprint {str(arrays['fingerprint'])}; this robot is {robot.name!r} ({robot.nv}, {robot.m}), "
+            f"fingerprint {robot_fingerprint(robot)}: a learned law holds only for the arm it was trained on"
+        )
+    try:
+        cfg = LearnerConfig(**ast.literal_eval(str(arrays["config"])))
+    except (ValueError, SyntaxError, TypeError, InvalidValueError) as exc:
+        raise ModelFileError(f"{path}: unreadable learner configuration ({exc})") from exc
+    learner = make_learner(robot, cfg, seed)
+    fields = ReceptiveFields.from_state(arrays)
+    if fields.n_features != learner.fields.n_features or fields.n_z != learner.fields.n_z:
+        raise ModelFileError(f"{path}: receptive fields do not match the configuration")
+    learner.fields = fields
+    running = arrays["running"]
+    if running.shape != (4,) or not np.all(np.isfinite(running)) or running[0] < 0:
+        raise ModelFileError(f"{path}: running statistics: expected 4 finite values, got {running.tolist()}")
+    learner.samples = int(running[0])
+    learner.ess.E0, learner.ess.E1, learner.ess.E2 = (float(x) for x in running[1:])
+    if learner.weighting is not None:
+        learner.weighting.set_state(arrays["weighting"], path)
+    return learner

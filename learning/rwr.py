@@ -1,28 +1,39 @@
-r"""Reward-weighted regression for a Gaussian linear policy (algorithms.md sections 4.2, 4.3, 4.6).
+r"""Reward-weighted regression for a Gaussian linear policy: the one weighted-regression step of
+the toolbox, shared by the online learners (:mod:`learning.learner`) and the episodic eRWR and
+PoWER updates (:mod:`learning.policy_search.estimators`) -- the seed's unified view (Peters,
+Kober & Nguyen-Tuong 2008, eqs. 11-14: the EM maximiser of a log-linear policy is a
+reward-weighted regression).
 
 The policy is ``pi(a | s) = N(a | theta^T phi(s), sigma^2 L L^T)`` with features ``phi`` of
 shape (d,), actions of shape (n_out,), and an optional noise shape ``L`` (``L = I``: the papers'
 isotropic ``sigma^2 I``; ``L L^T = N^{-1}``: the shaped exploration of section 4.6). One EM step
-(Dayan & Hinton 1997; Peters & Schaal ICML 2007, Alg. 1 as recalled), eq. (4.1):
+(Dayan & Hinton 1997; Peters & Schaal, ICML 2007, Alg. 1), the M-step:
 
 .. math::
 
     \theta' = (\Phi^T U \Phi)^{-1}\Phi^T U Y,\qquad
     \sigma'^2 = \frac{\|Y - \Phi\theta'\|^2_U}{\operatorname{tr}(U)\,\dim a}
 
-with ``U = diag(u_i)`` the transformed rewards (section 4.3) ``u_i = exp(-tau (c_i - min c))``
-(the prefactor ``tau`` and the shift cancel in (4.1)) and the adaptive temperature (4.2)
-``tau' = sum u_i / sum u_i c_i``, clipped. Pitfall 1 of section 4.6: with relabelled data the
-task-space residual is exactly zero, so the sigma update collapses geometrically unless floored
-at ``sigma_min``.
+with ``U = diag(u_i)`` the transformed rewards ``u_i = exp(-tau (c_i - min c))`` (Peters &
+Schaal, ICML 2007: the prefactor ``tau`` and the shift cancel) and the adaptive temperature
+``tau' = sum u_i / sum u_i c_i``, clipped. With relabelled data the task-space residual is
+exactly zero, so the sigma update collapses geometrically unless floored at ``sigma_min``.
 
 The recursive form keeps exponentially forgotten weighted sufficient statistics
 ``R <- lambda R + Phi^T U Phi``, ``r <- lambda r + Phi^T U Y`` and solves the ridge-regularised
-normal equations ``theta = (R + rho I)^{-1}(r + rho theta_0)`` (spec section 10: plain forgetting
-RLS winds up along periodic orbits; the ridge toward ``theta_0`` does not).
+normal equations ``theta = (R + rho I)^{-1}(r + rho theta_0)`` (plain forgetting RLS winds up
+along periodic orbits, where most directions are unexcited; the ridge toward ``theta_0`` does
+not).
+
+Online, one sample at a time, the weight is :func:`reward_weight` of an excess cost under a
+temperature that is either adapted (:class:`AdaptiveTemperature`, the running form of the EM
+update) or fixed by the exploration scale (:func:`fixed_temperature`); :class:`RunningESS`
+tracks the effective sample size of the recent weights.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -33,8 +44,68 @@ EXPONENT_CLIP = 30.0
 """Largest |exponent| of a reward weight: ``exp(30)`` ~ 1e13 keeps sums finite in float64."""
 
 
+def reward_weight(excess: float, tau: float, clip: float = EXPONENT_CLIP) -> float:
+    """One transformed reward ``exp(-tau * excess)`` [-], its exponent clipped to ``+-clip``
+    (the scalar form of :func:`reward_weights` for online learning; a single weight of
+    ``e^30`` would dominate its fields' statistics for ``~1/(1 - lambda)`` steps)."""
+    return math.exp(max(-clip, min(clip, -tau * excess)))
+
+
+class AdaptiveTemperature:
+    r"""The EM temperature update (Peters & Schaal, ICML 2007) in running form:
+    ``tau = S0 / S1`` with ``S0 <- beta S0 + omega``, ``S1 <- beta S1 + omega |c|``, clipped
+    to ``[tau_min, tau_max]``; the absolute value keeps ``S1 > 0`` for a baselined excess
+    cost ``c`` that can be negative, so ``tau`` anneals from ``tau0`` toward ``1 / E|c|``.
+
+    Args:
+        tau0: initial temperature [1/cost unit]; tau_min, tau_max: its clip; beta: forgetting.
+    """
+
+    def __init__(self, tau0: float = 0.1, tau_min: float = 1e-4, tau_max: float = 1e3, beta: float = 0.999) -> None:
+        self.tau, self.tau_min, self.tau_max, self.beta = float(tau0), float(tau_min), float(tau_max), float(beta)
+        self.S0, self.S1 = 1.0, 1.0 / float(tau0)
+
+    def update(self, omega: float, excess: float) -> None:
+        b = self.beta
+        self.S0 = b * self.S0 + omega
+        self.S1 = b * self.S1 + omega * abs(excess)
+        self.tau = min(max(self.S0 / self.S1, self.tau_min), self.tau_max)
+
+
+def fixed_temperature(tau_sigma2: float, sigma: float) -> float:
+    """``tau = tau_sigma2 / sigma^2`` [1/cost unit]: with exploration ``sigma L xi`` shaped by the
+    metric, the null-space part of the cost of a sample is ``sigma^2 chi^2``, so a fixed
+    ``tau sigma^2`` keeps the weights' spread whatever the task error."""
+    return tau_sigma2 / max(sigma, 1e-6) ** 2
+
+
+class RunningESS:
+    """Effective sample size of the recent weights as a fraction of the window (1: uniform,
+    near 0: a few samples dominate), from forgotten sums of 1, omega and omega^2."""
+
+    def __init__(self, beta: float = 0.999) -> None:
+        self.beta = float(beta)
+        self.E0 = self.E1 = self.E2 = 1.0
+
+    def update(self, omega: float) -> None:
+        b = self.beta
+        self.E0, self.E1, self.E2 = b * self.E0 + 1.0, b * self.E1 + omega, b * self.E2 + omega * omega
+
+    @property
+    def fraction(self) -> float:
+        return self.E1 * self.E1 / (self.E2 * self.E0)
+
+
+def weighted_mean(Y, weights, axis: int = 0) -> np.ndarray:
+    r"""``theta = sum_i w_i y_i / sum_i w_i``: :func:`weighted_least_squares` with the single
+    constant feature ``phi = 1`` (its closed form), elementwise when ``weights`` has ``Y``'s
+    shape. PoWER's update is this step on the explored parameters (Kober & Peters 2008)."""
+    Y, w = np.asarray(Y, dtype=float), np.asarray(weights, dtype=float)
+    return np.sum(w * Y, axis=axis) / (np.sum(w, axis=axis) + 1e-300)
+
+
 def reward_weights(costs, tau: float) -> np.ndarray:
-    r"""Transformed rewards ``u_i = exp(-tau (c_i - min c))`` (spec 4.3), shape (K,), max 1.
+    r"""Transformed rewards ``u_i = exp(-tau (c_i - min c))`` (Peters & Schaal, ICML 2007), shape (K,), max 1.
 
     Args:
         costs: costs ``c_i >= 0`` (any real values work: only differences matter), shape (K,).
@@ -47,7 +118,7 @@ def reward_weights(costs, tau: float) -> np.ndarray:
 
 
 def adapt_tau(costs, weights, tau_min: float = 1e-6, tau_max: float = 1e6) -> float:
-    r"""The EM temperature update (4.2) ``tau' = sum u_i / sum u_i c_i``, clipped to ``[tau_min, tau_max]``.
+    r"""The EM temperature update ``tau' = sum u_i / sum u_i c_i``, clipped to ``[tau_min, tau_max]``.
 
     Costs are shifted by their minimum first (the same shift as :func:`reward_weights`), so a
     constant offset in the cost does not change ``tau``. Always finite.
@@ -61,7 +132,7 @@ def adapt_tau(costs, weights, tau_min: float = 1e-6, tau_max: float = 1e6) -> fl
 
 
 def effective_sample_size(weights) -> float:
-    """ESS ``(sum w)^2 / sum w^2`` of non-negative weights (spec 4.3): K for uniform, 1 for one."""
+    """ESS ``(sum w)^2 / sum w^2`` of non-negative weights: K for uniform, 1 for one."""
     w = np.asarray(weights, dtype=float)
     s2 = float(w @ w)
     return float(w.sum() ** 2 / s2) if s2 > 0 else 0.0
@@ -115,19 +186,19 @@ def _eye(d: int) -> np.ndarray:
 class RewardWeightedRegression:
     r"""Reward-weighted regression of a Gaussian linear policy, scikit-learn style.
 
-    ``fit(Phi, Y, costs)`` performs one M-step (4.1) on a batch; ``partial_fit`` adds a batch to
+    ``fit(Phi, Y, costs)`` performs one M-step on a batch; ``partial_fit`` adds a batch to
     exponentially forgotten sufficient statistics (the recursive form) and re-solves.
 
     Args:
         tau: initial temperature; None means ``1 / median(c - min c)`` of the first batch.
-        adaptive_tau: update ``tau`` by (4.2) after each fit (clipped to ``[tau_min, tau_max]``).
+        adaptive_tau: update ``tau`` by the EM rule after each fit (clipped to ``[tau_min, tau_max]``).
         tau_min, tau_max: clip of ``tau``.
         sigma: initial exploration scale (units of the action, in the whitened noise coordinates).
         sigma_min: floor of the sigma update (pitfall 1); 0 disables the floor.
-        update_sigma: apply the sigma update of (4.1); False keeps ``sigma`` fixed.
+        update_sigma: apply the weighted-ML sigma update; False keeps ``sigma`` fixed.
         ridge: ridge ``rho`` toward ``prior`` in the normal equations.
         forgetting: ``lambda`` in (0, 1] of :meth:`partial_fit` (1: no forgetting).
-        use_rewards: False gives plain (unweighted) regression, the ablation of spec 4.6.
+        use_rewards: False gives plain (unweighted) regression, the ablation.
 
     Learned attributes (after fit): ``coef_`` (d, n_out), ``sigma_``, ``tau_``, ``ess_``,
     ``weights_`` (K,), ``n_features_in_``, ``n_outputs_``.
@@ -158,7 +229,7 @@ class RewardWeightedRegression:
         self.use_rewards = use_rewards
 
     def fit(self, Phi, Y, costs, noise_whitener=None, prior=None) -> RewardWeightedRegression:
-        """One M-step of (4.1) on a batch; returns self.
+        """One M-step on a batch; returns self.
 
         Args:
             Phi: features, shape (K, d).

@@ -51,7 +51,7 @@ class Controller:
             posture = default_posture(robot, getattr(law, "metric", None))
         self.posture = posture
         self.last = None
-        self.last_snapshot = None
+        self.last_snapshot = self.last_target = None
 
     def xdd_ref(self, t: float, snap):
         """Desired task acceleration [m/s^2] at time ``t`` [s] and snapshot ``snap``."""
@@ -63,7 +63,7 @@ class Controller:
         xdd = self.task.reference_acceleration(snap, target, self.gains)
         u1 = None if self.posture is None else self.posture(snap)
         self.last = cmd = self.law(snap, self.task, xdd, u1, target)
-        self.last_snapshot = snap
+        self.last_snapshot, self.last_target = snap, target
         return cmd
 
     def __call__(self, t: float, q, v):

@@ -248,7 +248,10 @@ def stable_posture_gains(robot, home, dt: float = CONTROL_DT, seed: int = 0):
 
 def singular_ratio(J) -> float:
     """``sigma_min / sigma_max`` of a task Jacobian (0 for a rank-deficient one)."""
-    s = np.linalg.svd(np.asarray(J), compute_uv=False)
+    J = np.asarray(J, dtype=float)
+    if not np.all(np.isfinite(J)):
+        return 0.0
+    s = np.linalg.svd(J, compute_uv=False)
     return float(s[-1] / s[0]) if s[0] > 0 else 0.0
 
 

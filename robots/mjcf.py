@@ -133,6 +133,7 @@ def build_mjcf(
     site_frame: str,
     joint_limits: bool = False,
     armature: float = 0.0,
+    frame_id: int | None = None,
 ) -> str:
     """MJCF text of ``model`` with a site named ``site_frame`` at that Pinocchio frame.
 
@@ -143,8 +144,10 @@ def build_mjcf(
         joint_limits: if true, MuJoCo enforces the position limits (constraint forces then
             enter ``qacc``, so leave them off for learning).
         armature: rotor inertia [kg m^2] added to every joint (model-mismatch studies).
+        frame_id: the Pinocchio id of that frame, when the name alone is ambiguous.
     """
-    fid = model.getFrameId(site_frame)
+    # the caller's frame id when given: a name may be carried by several frames (robots.robot.frame_id)
+    fid = model.getFrameId(site_frame) if frame_id is None else frame_id
     frame = model.frames[fid]
     children: dict[int, list[int]] = {}
     for jid in range(1, model.njoints):

@@ -141,7 +141,7 @@ class Robot:
         self._rows = slice(rows[0], rows[-1] + 1) if contiguous else list(rows)
         self._position_task = max(rows) < 3
         self._full_position = rows == (0, 1, 2)
-        self.mjcf = build_mjcf(model, name, task_frame)
+        self.mjcf = build_mjcf(model, name, task_frame, frame_id=self.frame_id)
         self.mj_model = mujoco.MjModel.from_xml_string(self.mjcf)
         self.site_id = mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_SITE, task_frame)
         self._zero = np.zeros(self.nv)
@@ -170,7 +170,9 @@ class Robot:
         """
         if not joint_limits and armature == 0.0:
             return self.mj_model
-        text = build_mjcf(self.model, self.name, self.task_frame, joint_limits=joint_limits, armature=armature)
+        text = build_mjcf(
+            self.model, self.name, self.task_frame, joint_limits=joint_limits, armature=armature, frame_id=self.frame_id
+        )
         return mujoco.MjModel.from_xml_string(text)
 
     def with_payload(self, mass: float) -> Robot:
@@ -226,6 +228,8 @@ class Robot:
             raise NonFiniteError(f"{self.name}: non-finite dynamics at q = {q}, v = {v}")
         Minv = pin.computeMinverse(model, data, q)
         J6 = pin.getFrameJacobian(model, data, fid, _LWA)
+        if J6.ndim == 1:  # eigenpy returns a 6 x 1 matrix (a one-joint arm) as a vector
+            J6 = J6.reshape(6, 1)
         # the homogeneous matrix is a fresh 4 x 4 array: pos and R are views of it
         H = pin.updateFramePlacement(model, data, fid).homogeneous
         # classical acceleration at qdd = 0 needs a kinematic pass with a = 0 (about 1 us)

@@ -214,7 +214,7 @@ def test_log_round_trip_and_corrupt_file(tmp_path):
 
 
 def test_unknown_names_list_the_valid_ones():
-    with pytest.raises(UnknownNameError, match=r"unknown robot 'pandas'; valid: planar3, panda"):
+    with pytest.raises(UnknownNameError, match=r"unknown robot 'pandas'; valid: panda, planar3"):
         robots.load("pandas")
     path = robots.example_robot_data_urdf("panda_description/urdf/panda.urdf")
     with pytest.raises(UnknownNameError, match=r"unknown frame 'tcp'; valid: .*panda_hand_tcp"):

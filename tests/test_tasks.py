@@ -9,9 +9,8 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 import robots
-from osc import Constant, OperationalSpaceController, pointwise_optimal
+from osc import Constant, Controller, PointwiseOptimal, pointwise_optimal
 from osc.evaluation import track
-from osc.posture import default_posture
 from osc.references import Target
 from osc.tasks import Pose, PoseTarget, Position, default_task, get_task, orientation_error
 from robots.errors import InvalidValueError, UnknownNameError
@@ -83,14 +82,16 @@ def test_pose_task_error_and_coordinates():
 
 @pytest.mark.parametrize("robot", [PLANAR3, PANDA])
 def test_default_task_matches_the_snapshot_task(robot):
-    # the controller with task=None (snapshot fast path) and with the explicit task give the same u
+    # the default task (snapshot fast path) and the same task built explicitly give the same u
     task = default_task(robot)
+    explicit = type(task)()
+    assert task.from_snapshot and not explicit.from_snapshot
     q, v = robot.random_state(4)
     snap = robot.kinematics(q, v)
     assert np.array_equal(task.jacobian(snap), snap.J) and np.array_equal(task.jdot_v(snap), snap.Jdot_v)
     ref = Constant(snap.x + 0.01)
-    a = OperationalSpaceController(robot, ref, "khatib").command(0.0, snap).u
-    b = OperationalSpaceController(robot, ref, "khatib", task=task).command(0.0, snap).u
+    a = Controller(robot, PointwiseOptimal("khatib"), ref).command(0.0, snap).u
+    b = Controller(robot, PointwiseOptimal("khatib"), ref, task=explicit).command(0.0, snap).u
     assert np.abs(a - b).max() < 1e-12, f"{robot.name=}"
 
 
@@ -115,7 +116,7 @@ def test_pose_regulation_from_150_degrees():
     snap = PANDA.kinematics(PANDA.q_home)
     R_d = Rotation.from_rotvec([0, 0, np.radians(150)]).as_matrix() @ snap.R
     ref = PoseTarget(Constant(snap.pos), R_d)
-    ctrl = OperationalSpaceController(PANDA, ref, "khatib", default_posture(PANDA), task="pose")
+    ctrl = Controller(PANDA, PointwiseOptimal("khatib"), ref, task="pose")
     res = track(PANDA, ctrl, ref, cycles=3, warmup_cycles=0, task="pose", cycle_s=1.0)
     err = res.error
     assert np.linalg.norm(err[0, 3:]) > 2.5

@@ -7,11 +7,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import robots
-from osc import Constant
+from osc import Constant, Controller
 from osc.identities import IDENTITIES, make_case
 from osc.velocity import (
     LAMBDA_MAX_RATE,
-    ResolvedVelocityController,
+    RateServo,
     damped_least_squares,
     pseudoinverse_rate,
     resolved_velocity,
@@ -82,7 +82,7 @@ def test_servo_at_rest_on_the_desired_state_is_gravity_compensation():
     # qdd_d = 0, so u = M (0) + h = g(q); 1e-12 N m
     robot = ROBOTS["panda"]
     snap = robot.kinematics(robot.q_home)
-    ctrl = ResolvedVelocityController(robot, Constant(snap.x))
+    ctrl = Controller(robot, RateServo(robot), Constant(snap.x))
     u = ctrl(0.0, robot.q_home, np.zeros(7))
     assert np.abs(u - snap.g).max() < 1e-12
     assert np.abs(ctrl.last.qd).max() < 1e-12 and ctrl.last.damping == 0.0
@@ -91,13 +91,15 @@ def test_servo_at_rest_on_the_desired_state_is_gravity_compensation():
 def test_controller_integrates_and_resets():
     robot = ROBOTS["planar3"]
     snap = robot.kinematics(robot.q_home)
-    ctrl = ResolvedVelocityController(robot, Constant(snap.x + [0.01, 0.0]), k=10.0, dt=1e-3)
+    servo = RateServo(robot, k=10.0, dt=1e-3)
+    ctrl = Controller(robot, servo, Constant(snap.x + [0.01, 0.0]))
     ctrl(0.0, robot.q_home, np.zeros(3))
     qd = ctrl.last.qd
-    assert np.abs(ctrl.q_d - (robot.q_home + 1e-3 * qd)).max() < 1e-15, "q_d <- q_d + qd_d dt"
+    assert np.abs(servo.q_d - (robot.q_home + 1e-3 * qd)).max() < 1e-15, "q_d <- q_d + qd_d dt"
     assert np.abs(snap.J @ qd - [0.1, 0.0]).max() < 1e-12, "xd_ref = k (x_d - x)"
-    ctrl(0.0, robot.q_home + 0.1, np.zeros(3))  # time went back: a new run starts at the new q
-    assert np.abs(ctrl.q_d - (robot.q_home + 0.1 + 1e-3 * ctrl.last.qd)).max() < 1e-15
+    ctrl.reset()  # a new run starts at the new q
+    ctrl(0.0, robot.q_home + 0.1, np.zeros(3))
+    assert np.abs(servo.q_d - (robot.q_home + 0.1 + 1e-3 * ctrl.last.qd)).max() < 1e-15
 
 
 def test_bad_inputs():
@@ -113,4 +115,4 @@ def test_bad_inputs():
     with pytest.raises(InvalidValueError, match="damping"):
         damped_least_squares(snap.J, np.zeros(3), -1.0)
     with pytest.raises(InvalidValueError, match="servo_kp"):
-        ResolvedVelocityController(robot, Constant(snap.x), servo_kp=np.nan)
+        RateServo(robot, servo_kp=np.nan)

@@ -21,7 +21,7 @@ eRWR              the closed-form maximiser (EM) of ``J_KL`` for a policy       
                   log-linear in ``theta``: reward-weighted regression
 PoWER             the same EM maximiser with exploration in the parameters         (11)-(14)
                   (state-dependent exploration), reusing the best rollouts
-FD                not a likelihood method: regresses returns on parameter          spec 6.2
+FD                not a likelihood method: regresses returns on parameter          Spall 2003
                   perturbations; the regression's constant is ``J_ref``
 ================  ===============================================================  ===========
 
@@ -38,6 +38,7 @@ import numpy as np
 
 from robots.errors import InvalidValueError, UnknownNameError
 
+from ..rwr import weighted_least_squares, weighted_mean
 from .policies import GaussianLinearPolicy, GaussianParameterPolicy, Policy
 from .samples import Samples, check_rewards, episode_scores, step_scores
 
@@ -48,7 +49,7 @@ class Update(ABC):
     Attributes:
         batch_size: rollouts drawn per update.
         history: how many of the best rollouts seen so far the loop passes back with each new
-            batch (importance sampling, spec 6.6); 0 = the current batch only.
+            batch (importance sampling, Kober & Peters 2008); 0 = the current batch only.
         exploration: the policy kind the method needs: "action", "parameter" or "any".
         positive: the method needs returns >= 0 (the EM methods: returns act as probabilities).
     """
@@ -220,7 +221,7 @@ def _best(rewards: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 class ERWR(Update):
-    r"""Episodic reward-weighted regression (Kober & Peters 2008; spec 6.5).
+    r"""Episodic reward-weighted regression (Kober & Peters 2008).
 
     .. math::
 
@@ -249,15 +250,14 @@ class ERWR(Update):
         phi, u = samples.features[idx], samples.actions[idx]  # (E, H, n, d), (E, H, d)
         rows = phi.transpose(0, 1, 3, 2).reshape(-1, phi.shape[2])  # one row per (e, t, action component)
         wts = np.repeat(ret, u[0].size)
-        a = rows.T @ (wts[:, None] * rows)  # sum_j R_j sum_t Phi Phi^T
-        b = rows.T @ (wts * u.reshape(-1))  # sum_j R_j sum_t Phi u
-        scale = max(np.trace(a) / a.shape[0], 1e-300)
-        theta = np.linalg.solve(a + self.ridge * scale * np.eye(a.shape[0]), b)
-        return policy.replace(theta=theta)
+        # the ridge is relative to the mean diagonal of sum_j R_j sum_t Phi Phi^T (scale-free)
+        scale = max(float(np.einsum("i,ij,ij->", wts, rows, rows)) / rows.shape[1], 1e-300)
+        theta = weighted_least_squares(rows, u.reshape(-1), wts, ridge=self.ridge * scale)
+        return policy.replace(theta=theta[:, 0])
 
 
 class PoWER(Update):
-    r"""Policy learning by Weighting Exploration with the Returns (Kober & Peters 2008; spec 6.6).
+    r"""Policy learning by Weighting Exploration with the Returns (Kober & Peters 2008).
 
     With the exploration held for a rollout (one basis active at a time), over the ``n_best``
     best rollouts ``j`` of everything seen (importance sampling), elementwise:
@@ -293,13 +293,12 @@ class PoWER(Update):
         idx, ret = _best(r, self.n_best)
         eps = samples.params[idx] - policy.theta
         inv_var = 1.0 / samples.variance[idx]
-        w = ret[:, None] * inv_var
-        theta = policy.theta + np.sum(w * eps, axis=0) / (np.sum(w, axis=0) + 1e-300)
+        theta = policy.theta + weighted_mean(eps, ret[:, None] * inv_var)
         variance = policy.variance
         if self.adapt_variance:
             idx, ret = _best(r, self.n_best_variance)
             eps = samples.params[idx] - policy.theta
-            variance = np.sum(ret[:, None] * eps**2, axis=0) / (np.sum(ret) + 1e-300)
+            variance = weighted_mean(eps**2, np.broadcast_to(ret[:, None], eps.shape))
             variance = np.clip(variance, *self.variance_bounds)
         return policy.replace(theta=theta, variance=variance)
 

@@ -1,118 +1,157 @@
-"""``opspace learn``: learn operational-space control online (locally weighted RWR) and check
-it for global consistency against the analytic law -- the main job.
+"""``opspace learn``: learn a control law online (locally weighted RWR) and check it for global
+consistency against the analytic law -- the main job. One experiment for every robot and both
+learner kinds (:mod:`opspace.experiments.learning`):
 
-What runs (algorithms.md sections 4 and 10, diagnostics of :mod:`learning.consistency`):
-
-1. learner A: 60 s of motor babbling, 20 s of on-policy holding at the figure-eight's start
-   point, then online learning while tracking the figure-eight (soft start over two periods);
+1. learner A: motor babbling, then online learning with its own law driving (an on-policy hold
+   and a soft start first where the robot's schedule asks);
 2. evaluation with exploration off: the learned and the analytic closed loop from A's final
-   state (task RMS, joint deviation) and the torque error along the learned loop;
-3. learner B (another seed, another babbling distribution): disagreement with A on the
-   analytic loop's states;
-4. the ablation: two learners without reward weighting (plain regression), same schedule,
-   stopped when they diverge; the same figures.
+   state (task RMS, joint deviation), the error along the learned loop, the learning curve;
+3. optionally learner B (another seed, another babbling distribution): disagreement with A on the
+   analytic loop's states; and the ablation, the same learners without reward weighting.
 
-The learned law uses the kinematics (x, J, Jdot v) and, for khatib and resolved_acceleration,
-the nominal inertia M; no other analytic dynamics. The analytic reference (exact model, same
-metric, same posture u1) is computed only for the comparison.
+The learned law uses the kinematics (x, J, Jdot v) and, for metrics that need it, the nominal
+inertia M; no other analytic dynamics. The analytic reference is computed only for the comparison.
 """
 
 from __future__ import annotations
 
+import ast
 import math
-import time
 
-import robots
+from osc.metrics import METRICS
 from robots.errors import InvalidValueError, UnknownNameError
 
+from ..arguments import add_robot_arguments, output_path, positive, robot_from_args
 from ..cli import print_json
 
 NAME = "learn"
-HELP = "learn operational-space control online with locally weighted RWR; compare with the analytic law"
-
-METRICS = ("khatib", "resolved_acceleration", "min_torque")
+HELP = "learn operational-space (or resolved-velocity) control online with locally weighted RWR; compare with the analytic law"
 
 
 def add_arguments(p) -> None:
-    p.add_argument("--robot", choices=robots.available(), default="planar3")
-    p.add_argument("--metric", choices=METRICS, default="khatib", help="the cost metric N (default khatib)")
+    add_robot_arguments(p)
+    p.add_argument("--law", choices=("osc", "resolved_velocity"), default="osc",
+                   help="osc: the torque law u = mu(q, qd, xdd) with --metric; resolved_velocity: qd = mu(q, xd) through a joint servo")  # fmt: skip
+    p.add_argument("--metric", choices=METRICS, help="the cost metric N of --law osc (default khatib)")
     p.add_argument("--minutes", type=float, default=6.0, help="simulated experience per learner [min] (default 6)")
-    p.add_argument("--babble-s", type=float, default=60.0, help="motor babbling at the start [s] (default 60)")
+    p.add_argument("--babble-s", type=float, help="motor babbling at the start [s] (default: the robot's schedule)")
     p.add_argument("--seed", type=int, default=0, help="seed of learner A (B uses seed + 1)")
-    p.add_argument("--cycles", type=float, default=5, help="evaluation periods of 4 s (default 5; first is warm-up)")
-    p.add_argument("--sigma", type=float, help="exploration scale (default: the learner's, 0.3)")
-    p.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a learning.learner.LearnerConfig field, e.g. --set w_gen=0.5 (repeatable)",
-    )
-    p.add_argument("--no-ablation", action="store_true", help="skip the no-reward ablation")
-    p.add_argument("--no-second", action="store_true", help="skip learner B (no disagreement figure)")
+    p.add_argument("--cycles", type=float, default=5, help="evaluation periods (default 5; the first is warm-up)")
+    p.add_argument("--sigma", type=float, help="exploration scale while tracking (default: the learner's)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="a learning.learner.LearnerConfig field, typed, e.g. --set forgetting=0.9999 (repeatable)")  # fmt: skip
+    p.add_argument("--payload", type=float, default=0.0, help="unknown payload at the task point [kg]")
+    p.add_argument("--friction", type=float, default=0.0, help="unknown viscous joint friction [N m s/rad]")
+    p.add_argument("--payload-change", type=float, metavar="KG", help="add this payload half way through learning")
+    p.add_argument("--null-amplitude", type=float, metavar="RAD",
+                   help="babble with a joint-space null-space pull of this amplitude: a wrong bootstrap (Cartesian babblers)")  # fmt: skip
+    p.add_argument("--no-reward", action="store_true", help="learner A without reward weighting (plain regression)")
+    p.add_argument("--consistency", action="store_true",
+                   help="the consistency test: the robot's wrong-bootstrap settings, a second learner and the ablation")  # fmt: skip
+    for flag in ("second", "ablation"):
+        g = p.add_mutually_exclusive_group()
+        what = "learner B (the two-learner disagreement)" if flag == "second" else "the no-reward ablation"
+        g.add_argument(f"--{flag}", dest=flag, action="store_true", default=None, help=f"train {what}")
+        g.add_argument(f"--no-{flag}", dest=flag, action="store_false", help=f"skip {what}")
     p.add_argument("--json", action="store_true", help="print the JSON report (otherwise a table)")
-    p.add_argument("--plot", metavar="FILE.png", help="write learning curves, paths and torques")
-    p.add_argument(
-        "--save", metavar="FILE.npz", help="save learner A (reload: opspace track --law learned --model FILE)"
-    )
+    p.add_argument("--plot", metavar="FILE.png", help="write learning curves, paths, joints and errors")
+    p.add_argument("--save", metavar="FILE.npz", help="save learner A (then: opspace track --law learned --model FILE)")
     p.add_argument("--jobs", type=int, default=2, help="train the learners in this many processes (default 2)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    from . import _learn7
 
-    _learn7.add_arguments(p)  # the 7-DoF experiments of issue 6
+
+def overrides(items) -> dict:
+    """The ``--set KEY=VALUE`` items, each typed against its :class:`~learning.learner.LearnerConfig`
+    field (``True``/``False`` for booleans, numbers for numbers, a name for a string field)."""
+    from learning.learner import config_fields
+
+    fields = config_fields()
+    out = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        if not sep:
+            raise InvalidValueError(f"--set: expected KEY=VALUE, got {item!r}")
+        if key not in fields:
+            raise UnknownNameError("learner setting", key, tuple(fields))
+        kind = fields[key]
+        try:
+            val = ast.literal_eval(text)
+        except (ValueError, SyntaxError):
+            val = text
+        if kind is bool and not isinstance(val, bool):
+            raise InvalidValueError(f"--set {key}: expected True or False, got {text!r}")
+        if kind is float and (isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val)):
+            raise InvalidValueError(f"--set {key}: expected a finite number, got {text!r}")
+        if kind is int and (isinstance(val, bool) or not isinstance(val, int)):
+            raise InvalidValueError(f"--set {key}: expected an integer, got {text!r}")
+        if kind is str and not isinstance(val, str):
+            raise InvalidValueError(f"--set {key}: expected a name, got {text!r}")
+        if kind is type(None) and not (val is None or isinstance(val, (int, float, tuple, list))):
+            raise InvalidValueError(f"--set {key}: expected a number or a list of numbers, got {text!r}")
+        out[key] = float(val) if kind is float else (tuple(val) if isinstance(val, list) else val)
+    return out
+
+
+def spec_of(args):
+    """The :class:`~opspace.experiments.learning.Spec` of the parsed arguments (validated)."""
+    from opspace.experiments.learning import Spec
+
+    positive(args.minutes, "--minutes")
+    positive(args.cycles, "--cycles")
+    if args.babble_s is not None:
+        positive(args.babble_s, "--babble-s")
+    if args.seed < 0:
+        raise InvalidValueError(f"--seed: expected an integer >= 0, got {args.seed}")
+    positive(args.jobs, "--jobs", integer=True)
+    for name in ("payload", "friction"):
+        positive(getattr(args, name), f"--{name}", allow_zero=True)
+    if args.sigma is not None:
+        positive(args.sigma, "--sigma", allow_zero=True)
+    if args.null_amplitude is not None:
+        positive(args.null_amplitude, "--null-amplitude")
+    return Spec(
+        kind=args.law,
+        metric=args.metric,
+        minutes=args.minutes,
+        babble_s=args.babble_s,
+        seed=args.seed,
+        cycles=args.cycles,
+        payload=args.payload,
+        friction=args.friction,
+        payload_change=args.payload_change,
+        null_amplitude=args.null_amplitude,
+        reward=not args.no_reward,
+        second=args.second,
+        ablation=args.ablation,
+        consistency=args.consistency,
+        overrides=overrides(args.set),
+        sigma=args.sigma,
+    )
 
 
 def run(args) -> int:
-    from learning.experiment import Experiment
+    from opspace.experiments import learning
 
-    from . import _learn7
+    spec = spec_of(args)
+    save = output_path(args.save, "--save", (".npz",))
+    plot_path = output_path(args.plot, "--plot", (".png", ".pdf", ".svg"))
+    robot, urdf = robot_from_args(args)
+    learning.plan(robot, spec, urdf)  # every option checked against this robot before any work
+    report = learning.run(robot, spec, n_jobs=args.jobs, progress=not args.quiet, urdf=urdf)
+    if save is not None:
+        report["_runs"]["A"].learner.save(save)
+        report["saved"] = str(save)
+    if plot_path is not None:
+        from opspace.experiments.plots import plot_learning
 
-    if _learn7.wanted(args):  # --robot panda, --law resolved_velocity, --payload/--friction, --consistency
-        return _learn7.run(args, _overrides(args.set), print_json)
-
-    t_wall = time.perf_counter()
-    overrides = _overrides(args.set)
-    if args.sigma is not None:
-        overrides["sigma"] = args.sigma
-    exp = Experiment(
-        args.robot, args.metric, args.minutes * 60.0, args.babble_s, args.seed, args.cycles, overrides=overrides
-    )
-    report = exp.run(
-        second=not args.no_second, ablation=not args.no_ablation, progress=not args.quiet, n_jobs=args.jobs
-    )
-    report["wall_s"] = time.perf_counter() - t_wall
-    if args.save:
-        exp.learner.save(args.save)
-        report["saved"] = args.save
-    if args.plot:
-        exp.plot(args.plot)
-        report["plot"] = args.plot
+        plot_learning(report, plot_path)
+        report["plot"] = str(plot_path)
+    clean = {k: v for k, v in report.items() if not k.startswith("_")}
     if args.json:
-        print_json({k: v for k, v in report.items() if not k.startswith("_")})
+        print_json(clean)
     else:
-        print(table(report))
+        print(table(clean))
     return 0
-
-
-def _overrides(items) -> dict:
-    import ast
-    import dataclasses
-
-    from learning.learner import LearnerConfig
-
-    valid = [f.name for f in dataclasses.fields(LearnerConfig)]
-    out = {}
-    for item in items:
-        key, sep, val = item.partition("=")
-        if not sep:
-            raise InvalidValueError(f"--set: expected KEY=VALUE, got {item!r}")
-        if key not in valid:
-            raise UnknownNameError("learner setting", key, valid)
-        try:
-            out[key] = ast.literal_eval(val)
-        except (ValueError, SyntaxError):
-            out[key] = val  # a bare word: a name such as isotropic
-    return out
 
 
 def _fmt(val, scale=1.0, unit="", digits=2) -> str:
@@ -121,38 +160,43 @@ def _fmt(val, scale=1.0, unit="", digits=2) -> str:
     return f"{val * scale:.{digits}f}{unit}"
 
 
+ROWS = (
+    ("median rel. torque error", "median_rel_torque_err", 100, " %"),
+    ("p95 rel. torque error", "p95_rel_torque_err", 100, " %"),
+    ("  median against ||u* - h||", "median_rel_torque_err_dynamic", 100, " %"),
+    ("median rel. velocity error", "median_rel_velocity_err", 100, " %"),
+    ("p95 rel. velocity error", "p95_rel_velocity_err", 100, " %"),
+    ("task RMS, learned", "rmse_learned_m", 1e3, " mm"),
+    ("task RMS, analytic", "rmse_analytic_m", 1e3, " mm"),
+    ("task RMS, nominal analytic", "rmse_analytic_nominal_m", 1e3, " mm"),
+    ("task RMS after babbling", "rmse_after_babbling_m", 1e3, " mm"),
+    ("max joint deviation", "joint_dev_rad", 1, " rad"),
+    ("joint drift per cycle", "joint_drift_rad_per_cycle", 1, " rad"),
+    ("two learners, p95", "two_learner_disagreement", 100, " %"),
+    ("time to divergence", "time_to_divergence_s", 1, " s"),
+    ("recovery after payload change", "recovery_s", 1, " s"),
+    ("receptive fields", "n_receptive_fields", 1, ""),
+)
+
+
 def table(r: dict) -> str:
-    """The comparison table learned-versus-analytic (and the ablation) as text."""
-    ab = r.get("ablation_no_reward") or {}
-    rows = [
-        ("median rel. torque error", "median_rel_torque_err", 100, " %", "< 2 %"),
-        ("p95 rel. torque error", "p95_rel_torque_err", 100, " %", "< 10 %"),
-        ("task RMS, learned", "rmse_learned_m", 1e3, " mm", "<= 3 mm"),
-        ("task RMS, analytic", "rmse_analytic_m", 1e3, " mm", ""),
-        ("max joint deviation", "joint_dev_rad", 1, " rad", "< 0.02 rad"),
-        ("two learners, p95", "two_learner_disagreement", 100, " %", "< 3 %"),
-        ("time to divergence", "time_to_divergence_s", 1, " s", ""),
-        ("receptive fields", "n_receptive_fields", 1, "", ""),
-    ]
-    head = f"{r['robot']} {r['metric']}: {r['sim_s']:.0f} s simulated per learner, {r['wall_s']:.0f} s wall"
-    lines = [head, f"{'':28s}{'learned (RWR)':>16s}{'no reward':>16s}{'target':>14s}"]
-    for label, key, scale, unit, target in rows:
-        digits = 0 if key == "n_receptive_fields" else (3 if unit == " rad" else 2)
-        val = r.get(key)
-        if key == "time_to_divergence_s" and val is None:
-            val_s = "never"
-        else:
-            val_s = _fmt(val, scale, unit, digits)
-        abv = ab.get(key)
-        ab_s = "never" if key == "time_to_divergence_s" and ab and abv is None else _fmt(abv, scale, unit, digits)
-        lines.append(f"{label:28s}{val_s:>16s}{ab_s:>16s}{target:>14s}")
-    for who, src in (("", r), ("no-reward ", ab)):
+    """The comparison learned-versus-analytic (and the ablation, if run) as text."""
+    ab = r.get("ablation_no_reward")
+    law = r["metric"] if r["law"] == "osc" else r["law"]
+    lines = [f"{r['robot']} {law}: {r['sim_s']:.0f} s simulated per learner, {r['wall_s']:.0f} s wall",
+             f"{'':32s}{'learned (RWR)':>16s}" + (f"{'no reward':>16s}" if ab else "")]  # fmt: skip
+    for label, key, scale, unit in ROWS:
+        if key not in r and (not ab or key not in ab):
+            continue
+        digits = 0 if key == "n_receptive_fields" else (4 if unit == " rad" else 3)
+        cells = [r.get(key)] + ([ab.get(key)] if ab else [])
+        text = ["never" if key == "time_to_divergence_s" and v is None else _fmt(v, scale, unit, digits) for v in cells]
+        lines.append(f"{label:32s}" + "".join(f"{t:>16s}" for t in text))
+    for who, src in (("", r), ("no-reward ", ab or {})):
         if src.get("two_learner_disagreement_note"):
             lines.append(f"({who}two-learner figure: {src['two_learner_disagreement_note']})")
     if r.get("diverged_during_training_s") is not None:
-        lines.append(f"(learner A diverged {r['diverged_during_training_s']:.1f} s after hand-over in training)")
-    if ab.get("diverged_during_training_s") is not None:
-        lines.append(
-            f"(no-reward learners diverged {ab['diverged_during_training_s']:.1f} s after hand-over in training)"
-        )
+        lines.append(f"(learner A diverged {r['diverged_during_training_s']:.1f} s into a tracking phase)")
+    if ab and ab.get("diverged_during_training_s") is not None:
+        lines.append(f"(no-reward learner diverged {ab['diverged_during_training_s']:.1f} s into a tracking phase)")
     return "\n".join(lines)

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import time
 
-import robots
 from osc.identities import identity_residuals
 from robots.agreement import max_abs_differences
+from robots.defaults import describe
+from robots.errors import InvalidValueError
 
+from ..arguments import add_robot_arguments, positive, robots_from_args
 from ..cli import print_json
 
 NAME = "validate"
@@ -18,7 +20,7 @@ PIN_MJ_TOL = 1e-8
 
 
 def add_arguments(p) -> None:
-    p.add_argument("--robot", choices=robots.available(), action="append", help="robot(s) to check (default: all)")
+    add_robot_arguments(p, multiple=True)
     p.add_argument("--states", type=int, default=100, help="random states per robot (default 100)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", action="store_true", help="print the JSON report (otherwise a summary)")
@@ -38,6 +40,7 @@ def robot_checks(robot, states: int, seed: int) -> dict:
     report = {"pin_mj_max_abs": diff, "pin_mj_tol": PIN_MJ_TOL}
     identities = identity_residuals(robot, max(1, min(states, IDENTITY_STATES)), seed)
     report["identities"] = identities
+    report["defaults"] = describe(robot.defaults)
     ok = all(d <= PIN_MJ_TOL for d in diff.values()) and all(i["ok"] for i in identities.values())
     report["ok"] = ok
     return report
@@ -45,8 +48,12 @@ def robot_checks(robot, states: int, seed: int) -> dict:
 
 def run(args) -> int:
     t0 = time.perf_counter()
-    names = args.robot or list(robots.available())
-    report = {name: robot_checks(robots.load(name), args.states, args.seed) for name in names}
+    positive(args.states, "--states", integer=True)
+    if args.seed < 0:
+        raise InvalidValueError(f"--seed: expected an integer >= 0, got {args.seed}")
+    arms = [robot for robot, _ in robots_from_args(args, default=None)]
+    names = [robot.name for robot in arms]
+    report = {robot.name: robot_checks(robot, args.states, args.seed) for robot in arms}
     ok = all(r["ok"] for r in report.values())
     report["ok"] = ok
     report["states"] = args.states

@@ -1,0 +1,426 @@
+"""The one learning experiment, for every robot and both learner kinds (``opspace learn``,
+notebooks 04 and 05, the bench).
+
+:func:`run` trains learner A on the robot's schedule (its ``robot.toml`` ``[learner.<kind>]``
+tables, or the generic defaults for a user's arm), evaluates it against the analytic law with
+exploration off, and optionally trains
+
+* learner B -- another seed and another babbling distribution (``babbling.variant()``): the
+  two-learner disagreement on shared states (global consistency across data);
+* the ablation -- the same learners without reward weighting (plain regression);
+
+on the nominal plant or on a wrong one (unknown payload, viscous friction, a payload change half
+way). Every figure comes from :mod:`learning.consistency`. The schedule of one learner:
+
+1. babbling (``babble_s``): the robot's babbler (joint PID or Cartesian impedance; for a
+   velocity learner the Jacobian-transpose rate bootstrap) with the learner's exploration;
+2. online learning with the learned law driving (``explore=True``): a hand-over reference
+   first (an on-policy hold at ``x_d(0)`` and a soft start, when the schedule asks), then the
+   reference itself, in chunks of ``probe_s`` after each of which the learning curve is probed
+   on fixed test states (the analytic closed loop's).
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+import time
+
+import numpy as np
+
+import robots
+from learning import consistency as cc
+from learning.babbling import CartesianBabbling, Exploring, ExploringRate, JointBabbling, TransposeRate
+from learning.laws import learned_law, rate_servo
+from learning.learner import LearnerConfig, kind_config, make_learner
+from learning.training import BABBLING, TRACKING, Handover, History, train
+from osc.controller import Controller
+from osc.metrics import get_metric
+from osc.references import default_reference
+from robots.errors import InvalidValueError, UnknownNameError
+
+KINDS = ("osc", "resolved_velocity")
+BABBLERS = {"joint": JointBabbling, "cartesian": CartesianBabbling}
+BABBLING_FIELDS = {f.name for cls in BABBLERS.values() for f in dataclasses.fields(cls)}
+SCHEDULE_DEFAULTS = {
+    "babbler": "joint",
+    "babble_s": 60.0,
+    "hold_periods": 0,
+    "ramp_periods": 0,
+    "sigma_babble": None,
+    "clip_torques": False,
+    "compare": False,
+    "probe_s": 60.0,
+    "babble_noise_by_metric": {},
+}
+"""Schedule keys of ``[learner.<kind>.schedule]`` and their defaults (a user's arm gets these)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Spec:
+    """What to run (see :func:`run`; the command line's ``opspace learn`` options).
+
+    Attributes:
+        kind: ``"osc"`` (torque law) or ``"resolved_velocity"``.
+        metric: the cost metric (a :class:`~osc.metrics.Metric`) of an ``osc`` learner.
+        minutes: simulated experience per learner [min], babbling included (rounded to periods).
+        babble_s: babbling [s]; None: the schedule's.
+        seed: learner A's seed; B uses ``seed + 1``.
+        cycles: evaluation periods; the first is excluded from the RMS.
+        payload, friction: the plant's unknown payload [kg] and viscous friction [N m s/rad].
+        payload_change: payload [kg] added half way through the online phase.
+        null_amplitude: joint-space pull of a Cartesian babbler [rad] (a wrong bootstrap).
+        reward: False trains A without reward weighting.
+        second, ablation: train learner B / the no-reward learners (None: the schedule's ``compare``).
+        consistency: apply the robot's ``[learner.<kind>.consistency]`` table (a wrong bootstrap
+            and the settings it needs) and compare (second learner and ablation).
+        overrides: :class:`~learning.learner.LearnerConfig` fields on top of the robot's.
+        sigma: exploration scale while tracking (None: the configuration's).
+    """
+
+    kind: str = "osc"
+    metric: object = None
+    minutes: float = 6.0
+    babble_s: float | None = None
+    seed: int = 0
+    cycles: float = 5
+    payload: float = 0.0
+    friction: float = 0.0
+    payload_change: float | None = None
+    null_amplitude: float | None = None
+    reward: bool = True
+    second: bool | None = None
+    ablation: bool | None = None
+    consistency: bool = False
+    overrides: dict = dataclasses.field(default_factory=dict)
+    sigma: float | None = None
+
+
+@dataclasses.dataclass
+class Plan:
+    """A :class:`Spec` resolved against a robot: the learner configuration, the babbler and the
+    schedule, all validated before any simulation runs (:func:`plan`)."""
+
+    robot_name: str
+    urdf: dict | None
+    spec: Spec
+    config: LearnerConfig
+    babbling: object
+    schedule: dict
+    reference_period: float
+    babble_s: float
+    track_s: float
+    hold_s: float
+    ramp_s: float
+    second: bool
+    ablation: bool
+
+
+def plan(robot, spec: Spec, urdf: dict | None = None) -> Plan:
+    """Resolve ``spec`` for ``robot`` and validate it (clear errors, before any work starts).
+
+    ``urdf``: how to rebuild the robot in a worker process (``robots.from_urdf`` arguments) when it
+    is not a registered one."""
+    if spec.kind not in KINDS:
+        raise UnknownNameError("learner kind", spec.kind, KINDS)
+    tables = robot.defaults.learner.get(spec.kind, {})
+    schedule = {**SCHEDULE_DEFAULTS, **({"babbler": "rate", "babble_s": 20.0, "probe_s": 20.0} if spec.kind == "resolved_velocity" else {})}
+    schedule.update(tables.get("schedule", {}))
+    unknown = set(schedule) - set(SCHEDULE_DEFAULTS)
+    if unknown:
+        raise UnknownNameError("schedule key", sorted(unknown)[0], tuple(SCHEDULE_DEFAULTS))
+    for name in ("minutes", "cycles", "payload", "friction"):
+        val = getattr(spec, name)
+        low = 0 if name in ("payload", "friction") else 1e-9
+        if not (isinstance(val, (int, float)) and math.isfinite(val) and val >= low):
+            raise InvalidValueError(f"{name}: expected a finite number {'>= 0' if low == 0 else '> 0'}, got {val!r}")
+    if spec.payload_change is not None and not (math.isfinite(spec.payload_change) and spec.payload_change > 0):
+        raise InvalidValueError(f"payload_change: expected a finite mass > 0 kg, got {spec.payload_change}")
+    if spec.kind == "resolved_velocity":
+        if spec.payload or spec.friction or spec.payload_change:
+            raise InvalidValueError(
+                "--payload, --friction, --payload-change: the resolved-velocity learner learns a kinematic law "
+                "(through a computed-torque servo of the nominal model); they apply to --law osc only"
+            )
+        if spec.metric is not None:
+            raise InvalidValueError("--metric: the resolved-velocity learner has a velocity weight, not a metric N")
+        if spec.null_amplitude:
+            raise InvalidValueError("--null-amplitude: the resolved-velocity bootstrap has no null-space pull")
+    consistency = tables.get("consistency", {}) if spec.consistency else {}
+    settings = {k: v for k, v in consistency.items() if k not in BABBLING_FIELDS}
+    babbling_fields = {k: (tuple(v) if isinstance(v, list) else v) for k, v in consistency.items() if k in BABBLING_FIELDS}
+    if spec.null_amplitude is not None:
+        babbling_fields["null_amplitude"] = spec.null_amplitude
+    overrides = {**settings, **spec.overrides}
+    if spec.kind == "osc":
+        overrides["metric"] = get_metric(spec.metric or "khatib").name
+    if spec.sigma is not None:
+        overrides["sigma"] = spec.sigma
+    if not spec.reward:
+        overrides["reward"] = False
+    config = kind_config(spec.kind, robot, **overrides)
+    babbling = None
+    if spec.kind == "osc":
+        cls = BABBLERS.get(schedule["babbler"])
+        if cls is None:
+            raise UnknownNameError("babbler", schedule["babbler"], tuple(BABBLERS))
+        valid = {f.name for f in dataclasses.fields(cls)}
+        bad = sorted(set(babbling_fields) - valid)
+        if bad:
+            raise InvalidValueError(
+                f"{bad[0]}: the {schedule['babbler']} babbler of {robot.name} has no such setting "
+                f"(a null-space pull needs a Cartesian babbler); valid: {sorted(valid)}"
+            )
+        babbling = cls(**babbling_fields)
+    period = robot.defaults.reference.period
+    babble_s = schedule["babble_s"] if spec.babble_s is None else spec.babble_s
+    if not (math.isfinite(babble_s) and babble_s > 0):
+        raise InvalidValueError(f"babble_s: expected a finite duration > 0 s, got {babble_s}")
+    babble_s = period * max(1, round(babble_s / period))
+    track_s = period * max(1, round((spec.minutes * 60.0 - babble_s) / period))
+    hold_s = min(schedule["hold_periods"] * period, max(0.0, track_s - period))
+    compare = spec.consistency or schedule["compare"]
+    second = compare if spec.second is None else spec.second
+    ablation = compare if spec.ablation is None else spec.ablation
+    if ablation and not config.reward:
+        raise InvalidValueError("--no-reward with the ablation: learner A is already the no-reward learner")
+    return Plan(robot.name, urdf, spec, config, babbling, schedule, period, babble_s, track_s, hold_s,
+                schedule["ramp_periods"] * period, second, ablation)  # fmt: skip
+
+
+# -- one learner ------------------------------------------------------------------------------------
+@dataclasses.dataclass
+class Run:
+    """One trained learner: its learning history, curve and final state."""
+
+    label: str
+    learner: object
+    history: History
+    curve: dict
+    q: np.ndarray
+    v: np.ndarray
+    wall_s: float
+    after_babbling: dict
+    recovery_s: float | None = None
+    plant_payload: float = 0.0
+
+
+def _probe_states(learner, reference, p: Plan):
+    """Fixed test states of the learning curve: two cycles of the (true-model) analytic closed
+    loop from home, with the analytic commands there (velocity learners: the servo inputs of its
+    second cycle)."""
+    robot = learner.robot
+    if learner.output == "velocity":
+        recorder = cc._Recording(cc.WeightedRate(learner.config.weight))
+        ctrl = Controller(robot, rate_servo(learner, recorder, cc.RATE_GAIN), reference, None)
+        sim = robots.Simulation(robot)
+        robots.rollout(sim, ctrl, 2 * reference.period)
+        return recorder.inputs[int(round(reference.period / sim.dt)) :: 10]
+    loop = cc.analytic_loop(learner, reference, robot.q_home, np.zeros(robot.nv), 2, 1, p.spec.payload, p.spec.friction)
+    st = cc.states_of(loop.log, robot, reference, robot.defaults.gains, stride=20)
+    true_robot = robot.with_payload(p.spec.payload) if p.spec.payload > 0 else robot
+    ua, h = cc.analytic_torques(true_robot, st, learner.metric, learner.posture, p.spec.friction)
+    return st, ua, h
+
+
+def _probe(curve, learner, probe, t_s):
+    curve["t_s"].append(t_s)
+    curve["samples"].append(learner.samples)
+    curve["n_receptive_fields"].append(learner.fields.n_fields_)
+    if learner.output == "velocity":
+        curve["median_rel_velocity_err"].append(float(np.median(cc.rate_errors(learner, probe))))
+        return
+    st, ua, h = probe
+    ul = cc.learned_torques(learner, st)
+    curve["median_rel_torque_err"].append(float(np.median(cc.relative(ul, ua))))
+    curve["median_rel_torque_err_dynamic"].append(float(np.median(cc.relative(ul - h, ua - h))))
+
+
+def _babbler(learner, p: Plan, babbling, rng, dt):
+    """The babbling behaviour's law."""
+    if learner.output == "velocity":
+        return rate_servo(learner, ExploringRate(TransposeRate(), learner), cc.RATE_GAIN, dt)
+    if isinstance(babbling, JointBabbling):
+        law = babbling.law(learner.posture.q_rest, p.babble_s, rng, dt)
+    else:
+        law = babbling.law(learner.posture.q_rest, learner.m, rng, dt)
+    noise = p.schedule["babble_noise_by_metric"].get(learner.metric.name)
+    scale = p.schedule["sigma_babble"] if p.schedule["sigma_babble"] is not None else learner.config.sigma
+    return Exploring(law, learner, scale, None if noise is None else get_metric(noise))
+
+
+def _recovery(err, change_row, rows_per_period, factor=2.0) -> float | None:
+    """Rows after the payload change until the one-period rolling RMS of the online error is back
+    within ``factor`` x its value over the period before the change (None: never)."""
+    w = rows_per_period
+    if change_row is None or change_row < w or change_row >= len(err):
+        return None
+    before = float(np.sqrt(np.mean(err[change_row - w : change_row] ** 2)))
+    sq = np.concatenate([[0.0], np.cumsum(err**2)])
+    for i in range(change_row + w, len(err) + 1):
+        if math.sqrt((sq[i] - sq[i - w]) / w) <= factor * before:
+            return i - change_row
+    return None
+
+
+def train_one(robot, p: Plan, label: str, seed: int, babbling, config: LearnerConfig, progress=None) -> Run:
+    """Train one learner on ``p``'s schedule (module docstring) and return its :class:`Run`."""
+    t_wall = time.perf_counter()
+    spec = p.spec
+    reference = default_reference(robot)
+    learner = make_learner(robot, config, seed)
+    probe = _probe_states(learner, reference, p)
+    sim = robots.Simulation(robot, payload=spec.payload, friction=spec.friction)
+    rng = np.random.default_rng(seed + 1000)
+    clip = bool(p.schedule["clip_torques"])
+    curve = {"t_s": [], "samples": [], "n_receptive_fields": []}
+    curve.update({"median_rel_velocity_err": []} if learner.output == "velocity" else
+                 {"median_rel_torque_err": [], "median_rel_torque_err_dynamic": [], "rmse_track_m": []})  # fmt: skip
+    posture = learner.posture if learner.output == "torque" else None
+    # 1. babbling
+    behaviour = Controller(robot, _babbler(learner, p, babbling, rng, sim.dt), reference, posture)
+    hist = train(learner, sim, behaviour, p.babble_s, BABBLING, clip, progress=progress)
+    _probe(curve, learner, probe, p.babble_s)
+    if learner.output == "torque":
+        curve["rmse_track_m"].append(None)
+    after = cc.evaluate(copy.deepcopy(learner), reference, sim.q, sim.v, 2, 1, payload=spec.payload, friction=spec.friction)
+    # 2. online learning, the learned law driving; the first chunk through the hand-over
+    done, first, change_row, plant_payload = p.babble_s, True, None, spec.payload
+    chunk_s = p.reference_period * max(1, round(p.schedule["probe_s"] / p.reference_period))
+    total = p.babble_s + p.track_s
+    law = learned_law(learner, explore=True, k=cc.RATE_GAIN, dt=sim.dt)
+    while done < total - 1e-9 and hist.diverged_at is None:
+        if spec.payload_change and change_row is None and done >= p.babble_s + p.track_s / 2:
+            change_row, plant_payload = len(hist.err), spec.payload + spec.payload_change
+            q, v = sim.q, sim.v
+            sim = robots.Simulation(robot, payload=plant_payload, friction=spec.friction)
+            sim.reset(q, v)
+        ref = Handover(reference, p.hold_s, p.ramp_s) if first and (p.hold_s or p.ramp_s) else reference
+        length = p.hold_s + p.ramp_s + chunk_s if first and (p.hold_s or p.ramp_s) else chunk_s
+        length = min(length, total - done)
+        part = train(learner, sim, Controller(robot, law, ref, None), length, TRACKING, clip, progress=progress)
+        hist.extend(part)
+        done += length
+        first = False
+        _probe(curve, learner, probe, done)
+        if learner.output == "torque":
+            e = np.asarray(part.err)
+            curve["rmse_track_m"].append(float(np.sqrt(np.mean(e**2))) if len(e) else None)
+    recovery = None
+    if change_row is not None:
+        err = np.asarray(hist.err)[np.asarray(hist.phase) == TRACKING]
+        rows = _recovery(err, change_row - int(np.sum(np.asarray(hist.phase) == BABBLING)), int(round(p.reference_period / 0.1)))
+        recovery = None if rows is None else rows * 0.1
+    return Run(label, learner, hist, curve, sim.q, sim.v, time.perf_counter() - t_wall, after, recovery, plant_payload)
+
+
+# -- the experiment ---------------------------------------------------------------------------------
+def jobs(p: Plan) -> list[dict]:
+    """The learners ``p`` trains: A, and B / the no-reward ones when asked."""
+    cfg = p.config
+    out = [dict(label="A", seed=p.spec.seed, babbling=p.babbling, config=cfg)]
+    variant = None if p.babbling is None else p.babbling.variant()
+    if p.second:
+        out.append(dict(label="B", seed=p.spec.seed + 1, babbling=variant, config=cfg))
+    if p.ablation:
+        plain = dataclasses.replace(cfg, reward=False)
+        out.append(dict(label="plain A", seed=p.spec.seed, babbling=p.babbling, config=plain))
+        if p.second:
+            out.append(dict(label="plain B", seed=p.spec.seed + 1, babbling=variant, config=plain))
+    return out
+
+
+def robot_of(p: Plan):
+    """The robot of a plan, rebuilt (in a worker process) from its name or URDF arguments."""
+    if p.urdf is not None:
+        return robots.from_urdf(**p.urdf)
+    return robots.load(p.robot_name)
+
+
+def report(robot, p: Plan, runs: dict[str, Run]) -> dict:
+    """Evaluate the trained learners; the JSON-ready report of ``opspace learn``."""
+    spec = p.spec
+    reference = default_reference(robot)
+    a = runs["A"]
+    q0, v0 = (a.q, a.v) if a.history.diverged_at is None else (robot.q_home.copy(), np.zeros(robot.nv))
+    warm = 1 if spec.cycles > 1 else 0
+    ev = cc.evaluate(a.learner, reference, q0, v0, spec.cycles, warm, payload=a.plant_payload, friction=spec.friction)
+    r = {
+        "robot": robot.name,
+        "law": spec.kind,
+        "metric": None if a.learner.metric is None else a.learner.metric.name,
+        "reward": a.learner.config.reward,
+        "payload_kg": spec.payload,
+        "friction": spec.friction,
+        "sim_s": p.babble_s + p.track_s,
+        "babble_s": p.babble_s,
+        "hold_s": p.hold_s,
+        "eval_cycles": spec.cycles,
+        "tau": a.learner.tau,
+        "ess_fraction": a.learner.ess_fraction,
+        "diverged_during_training_s": a.history.diverged_at,
+        **{k: v for k, v in ev.items() if not k.startswith("_")},
+        "rmse_after_babbling_m": a.after_babbling["rmse_learned_m"],
+        "curve": a.curve,
+        "config": dataclasses.asdict(a.learner.config),
+        "train_wall_s": {label: run.wall_s for label, run in runs.items()},
+    }
+    if spec.payload_change:
+        r.update(payload_change_kg=spec.payload_change, recovery_s=a.recovery_s)
+    loops = ev["_loops"]
+    shared = None
+    if a.learner.output == "torque" and loops.analytic is not None:
+        shared = cc.states_of(loops.analytic.log, robot, reference, robot.defaults.gains, stride=10)
+    if "B" in runs and shared is not None:
+        b = runs["B"]
+        d = cc.stats(cc.disagreement(a.learner, b.learner, shared))
+        r.update(
+            two_learner_disagreement=d["p95"],
+            two_learner_disagreement_median=d["median"],
+            two_learner_disagreement_max=d["max"],
+            learner_b_median_rel_torque_err=cc.stats(cc.torque_errors(b.learner, shared))["median"],
+            learner_b_diverged_during_training_s=b.history.diverged_at,
+            learner_a_median_rel_torque_err_shared=cc.stats(cc.torque_errors(a.learner, shared))["median"],
+        )
+        if _absent(r["learner_a_median_rel_torque_err_shared"], r["learner_b_median_rel_torque_err"]):
+            r["two_learner_disagreement_note"] = NOT_MEANINGFUL
+    if "plain A" in runs:
+        pa = runs["plain A"]
+        ab = {k: v for k, v in cc.evaluate(pa.learner, reference, q0, v0, spec.cycles, warm, payload=pa.plant_payload,
+                                           friction=spec.friction).items() if not k.startswith("_")}  # fmt: skip
+        ab["diverged_during_training_s"] = pa.history.diverged_at
+        if shared is not None:
+            ab["torque_err_on_shared_states_median"] = cc.stats(cc.torque_errors(pa.learner, shared))["median"]
+            if "plain B" in runs:
+                pb = runs["plain B"]
+                d = cc.stats(cc.disagreement(pa.learner, pb.learner, shared))
+                ab.update(two_learner_disagreement=d["p95"], two_learner_disagreement_median=d["median"],
+                          two_learner_disagreement_max=d["max"], diverged_during_training_s_b=pb.history.diverged_at)  # fmt: skip
+                eb = cc.stats(cc.torque_errors(pb.learner, shared))["median"]
+                if _absent(ab["torque_err_on_shared_states_median"], eb):
+                    ab["two_learner_disagreement_note"] = NOT_MEANINGFUL
+        r["ablation_no_reward"] = ab
+    r["_eval"], r["_runs"] = ev, runs
+    return r
+
+
+NOT_MEANINGFUL = "a learner has no model on the shared states (torque error ~100 %): not meaningful"
+
+
+def _absent(*median_errors) -> bool:
+    """True when some learner predicts ~0 on the shared states (no field there, typically after it
+    diverged into other states): two such laws "agree" trivially."""
+    return any(e is None or e > 0.9 for e in median_errors)
+
+
+def run(robot, spec: Spec, n_jobs: int = 1, progress: bool = False, urdf: dict | None = None) -> dict:
+    """Plan, train every learner (in ``n_jobs`` processes when > 1) and report (module docstring)."""
+    from .workers import train_all
+
+    p = plan(robot, spec, urdf)
+    t0 = time.perf_counter()
+    runs = train_all(robot, p, jobs(p), n_jobs, progress)
+    r = report(robot, p, runs)
+    r["wall_s"] = time.perf_counter() - t0
+    return r

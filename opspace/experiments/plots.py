@@ -1,0 +1,84 @@
+"""Figures of the experiments (matplotlib, Agg backend: files only, no window)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plane_axes(x_desired: np.ndarray) -> tuple[int, int]:
+    """The two task coordinates the desired path moves most in (sorted)."""
+    if x_desired.shape[1] <= 2:
+        return 0, 1
+    i, j = np.sort(np.argsort(np.ptp(x_desired, axis=0))[-2:])
+    return int(i), int(j)
+
+
+def plot_learning(report: dict, path) -> None:
+    """Learning curve, task paths (desired, analytic, learned; the seed's Fig. 1b style), joint
+    paths and the error along the learned loop of an ``opspace learn`` report, to ``path``."""
+    plt = _plt()
+    ev = report["_eval"]
+    loops = ev["_loops"]
+    curve = report["curve"]
+    key = "median_rel_velocity_err" if report["law"] == "resolved_velocity" else "median_rel_torque_err"
+    fig, ax = plt.subplots(2, 2, figsize=(11, 8))
+    y = np.array([np.nan if v is None else v for v in curve[key]], dtype=float)
+    ax[0, 0].semilogy(np.asarray(curve["t_s"]), np.maximum(y, 1e-6) * 100, "o-", label=key)
+    if key == "median_rel_torque_err":
+        yd = np.array([np.nan if v is None else v for v in curve["median_rel_torque_err_dynamic"]], dtype=float)
+        ax[0, 0].semilogy(np.asarray(curve["t_s"]), np.maximum(yd, 1e-6) * 100, "s--", label="against ||u* - h||")
+    ax[0, 0].axvline(report["babble_s"], color="k", ls=":", lw=0.8)
+    ax[0, 0].set(xlabel="simulated time [s]", ylabel="median error on test states [%]", title="learning curve")
+    ax[0, 0].legend(fontsize=8)
+    ana, lrn = loops.analytic, loops.learned
+    xd = ana.x_desired
+    i, j = plane_axes(xd)
+    names = "xyz"
+    ax[0, 1].plot(xd[:, i], xd[:, j], "g:", lw=3, label="desired")
+    ax[0, 1].plot(ana.log.x[:, i], ana.log.x[:, j], "b-", lw=0.8, label="analytic")
+    if lrn is not None:
+        ax[0, 1].plot(lrn.log.x[:, i], lrn.log.x[:, j], "r--", lw=0.8, label="learned")
+    ax[0, 1].set(xlabel=f"{names[i]} [m]", ylabel=f"{names[j]} [m]", aspect="equal", title="task paths, exploration off")
+    ax[0, 1].legend(fontsize=8)
+    for k in range(ana.log.q.shape[1]):
+        ax[1, 0].plot(ana.log.t, ana.log.q[:, k], "b-", lw=0.8)
+        if lrn is not None:
+            ax[1, 0].plot(lrn.log.t, lrn.log.q[:, k], "r--", lw=0.8)
+    ax[1, 0].set(xlabel="t [s]", ylabel="q [rad]", title="joint paths: analytic (blue), learned (red)")
+    err = ev["_err"]
+    if len(err):
+        ax[1, 1].semilogy(np.maximum(err, 1e-6) * 100, "r-", lw=0.7)
+    ax[1, 1].set(xlabel="sample along the learned loop", ylabel="relative error [%]", title="learned vs analytic law")
+    law = report["metric"] if report["law"] == "osc" else report["law"]
+    fig.suptitle(f"{report['robot']} {law}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def plot_tracking(result, path, title: str = "") -> None:
+    """Desired vs actual task path and the error norm over time [mm] of a
+    :class:`osc.evaluation.TrackResult`, to ``path``."""
+    plt = _plt()
+    x_d, x, t = result.x_desired, result.log.x, result.log.t
+    i, j = plane_axes(x_d)
+    names = "xyz"
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
+    ax1.plot(x_d[:, i], x_d[:, j], "g:", lw=2, label="desired")
+    ax1.plot(x[:, i], x[:, j], "b-", lw=0.8, label="actual")
+    ax1.set(xlabel=f"{names[i]} [m]", ylabel=f"{names[j]} [m]", aspect="equal", title=title)
+    ax1.legend()
+    ax2.semilogy(t, np.maximum(np.linalg.norm(result.error, axis=1), 1e-12) * 1e3)
+    ax2.set(xlabel="t [s]", ylabel="|x_d - x| [mm]", title="tracking error")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)

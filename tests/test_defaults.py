@@ -1,0 +1,127 @@
+"""Robot knowledge with the robot: registered arms read their defaults from robot.toml; any
+other arm gets defaults computed from its model, stable by construction (robots.defaults)."""
+
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+import robots
+from robots import defaults
+from robots.errors import InvalidValueError, UnknownNameError
+
+ERD = robots.example_robot_data_urdf
+ARMS = [
+    ("xarm_description/urdf/xarm7.urdf", "link_eef", ()),
+    ("ur_description/urdf/ur5_robot.urdf", "tool0", ()),
+    ("panda_description/urdf/panda.urdf", "panda_hand_tcp", ("panda_finger_joint1", "panda_finger_joint2")),
+]
+PLANAR3_URDF = Path(robots.__file__).parent / "planar3" / "planar3.urdf"
+
+
+def euler_spectral_radius(M, kp, kd, dt):
+    """Spectral radius of the semi-implicit Euler map of M qdd = -Kp e - Kd v (the oracle)."""
+    n = len(M)
+    Minv = np.linalg.inv(M)
+    A = np.eye(2 * n)
+    # v' = v + dt a, e' = e + dt v' with a = -M^-1 (Kp e + Kd v)
+    Av = np.hstack([-dt * Minv @ np.diag(kp), np.eye(n) - dt * Minv @ np.diag(kd)])
+    Ae = np.hstack([np.eye(n), np.zeros((n, n))]) + dt * Av
+    A = np.vstack([Ae, Av])
+    return float(np.max(np.abs(np.linalg.eigvals(A))))
+
+
+@pytest.mark.parametrize("relative, frame, lock", ARMS)
+def test_computed_posture_gains_are_stable_for_the_full_inertia(relative, frame, lock):
+    # margins hold at the home and at seeded states; the Euler map's spectral radius (an
+    # independent oracle: eigenvalues of the 2n x 2n step) is < 1 there and at other states
+    arm = robots.from_urdf(ERD(relative), frame, lock_joints=lock, defaults=None)
+    if "panda" in relative:  # the registered defaults are data; recompute from the model
+        arm.defaults = defaults.computed(arm, arm.q_home)
+    post = arm.defaults.posture
+    s = arm.defaults.stability
+    assert s["damping"] <= defaults.DAMPING_MARGIN + 1e-12 and s["stiffness"] <= defaults.STIFFNESS_MARGIN + 1e-12
+    for seed in range(5):
+        q, _ = arm.random_state(100 + seed, margin=0.05)
+        M = arm.kinematics(q).M
+        assert euler_spectral_radius(M, post.kp, post.kd, 1e-3) < 1.0, f"{relative=} {seed=}"
+
+
+def test_the_diagonal_rule_it_replaces_breaks_the_euler_bound_on_the_xarm7():
+    # kd_i = min(10, 0.2 M_ii / dt) ignores the off-diagonal terms of M: a = eig(dt Kd, M) > 2
+    arm = robots.from_urdf(ERD("xarm_description/urdf/xarm7.urdf"), "link_eef")
+    M = arm.kinematics(arm.q_home).M
+    kd = np.minimum(10.0, 0.2 * np.diag(M) / 1e-3)
+    a = 1e-3 * scipy.linalg.eigh(np.diag(kd), M, eigvals_only=True)[-1]
+    assert a > 2.0, f"{a=}"
+
+
+def test_registered_defaults_come_from_the_robot_folder():
+    panda = robots.load("panda")
+    assert panda.defaults.source == "robots/panda/robot.toml"
+    assert np.array_equal(panda.defaults.posture.kd, [10, 10, 10, 10, 2, 2, 0.5])
+    kp, _ = panda.defaults.posture.gains("min_torque")
+    assert np.all(kp == 100.0) and np.all(panda.defaults.posture.gains("khatib")[0] == 25.0)
+    assert np.allclose(panda.defaults.reference.center, panda.kinematics(panda.q_home).x)
+    # the same URDF under another name is the same arm: its defaults depend on the model, not the name
+    other = robots.from_urdf(ERD(ARMS[2][0]), ARMS[2][1], lock_joints=ARMS[2][2], name="my_panda", q_home=panda.q_home)
+    assert other.defaults.source == "computed from the model"
+
+
+def test_a_singular_middle_of_the_limits_is_replaced_with_a_warning():
+    # planar3 without its home: the middle of the limits is the stretched, singular arm
+    with pytest.warns(UserWarning, match="near-singular"):
+        arm = robots.from_urdf(PLANAR3_URDF, "ee", task_rows=(0, 1), gravity=(0, -9.81, 0))
+    assert defaults.singular_ratio(arm.kinematics(arm.q_home).J) >= defaults.SINGULAR_RATIO
+
+
+def test_a_regular_home_gives_no_warning():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        robots.from_urdf(ERD("xarm_description/urdf/xarm7.urdf"), "link_eef")
+
+
+def test_default_reference_is_sized_from_the_reach_in_a_vertical_plane():
+    arm = robots.from_urdf(ERD("xarm_description/urdf/xarm7.urdf"), "link_eef")
+    ref = arm.defaults.reference
+    assert 0.02 <= ref.a <= 0.15 and ref.b == pytest.approx(ref.a / 2)
+    assert np.allclose(ref.e2, [0, 0, 1]) and abs(ref.e1 @ ref.e2) < 1e-12
+
+
+URDF_HEAD = '<?xml version="1.0"?>\n<robot name="t">\n'
+LINK = '<link name="{n}"><inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>\n'
+
+
+def _urdf(tmp_path, joints: str, links=("base", "l1")) -> Path:
+    path = tmp_path / "arm.urdf"
+    path.write_text(URDF_HEAD + "".join(LINK.format(n=n) for n in links) + joints + "</robot>\n")
+    return path
+
+
+def test_continuous_joints_are_refused_clearly(tmp_path):
+    path = _urdf(tmp_path, '<joint name="j1" type="continuous"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/></joint>\n')
+    with pytest.raises(InvalidValueError, match=r"nq = 2 != nv = 1.*lock them"):
+        robots.from_urdf(path, "l1")
+
+
+def test_malformed_and_missing_urdfs_raise_from_the_package(tmp_path):
+    bad = tmp_path / "bad.urdf"
+    bad.write_text("<robot name='x'><link name='a'>")
+    with pytest.raises(InvalidValueError, match="could not be parsed"):
+        robots.from_urdf(bad, "a")
+    with pytest.raises(InvalidValueError, match="does not exist"):
+        robots.from_urdf(tmp_path / "none.urdf", "a")
+
+
+def test_frame_names_are_resolved_or_reported(tmp_path):
+    joint = '<joint name="{n}" type="revolute"><parent link="base"/><child link="l1"/><origin xyz="{o} 0 0"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="10" velocity="1"/></joint>\n'
+    # a link and a joint of the same name at the same place: the link is taken
+    same = _urdf(tmp_path, joint.format(n="l1", o=0))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # one joint: whatever its conditioning, the frame is the point
+        arm = robots.from_urdf(same, "l1", task_rows=(0, 1))
+    assert arm.model.frames[arm.frame_id].type.name == "BODY"
+    with pytest.raises(UnknownNameError, match="valid: .*l1"):
+        robots.from_urdf(same, "tool")

@@ -1,6 +1,6 @@
-"""The QP operational-space law (osc.qp; spec section 2.6, check 8).
+"""The QP operational-space law (osc.qp).
 
-Oracles: the analytic law (2.3) of the same metric when no bound is active; the bounds
+Oracles: the analytic point-wise optimal law of the same metric when no bound is active; the bounds
 themselves (torque box, joint limits in MuJoCo without MuJoCo's own limits); the Euler step the
 viability bound is derived for.
 """
@@ -9,17 +9,16 @@ import numpy as np
 import pytest
 
 import robots
-from osc.controllers import OperationalSpaceController
+from osc import Controller, PointwiseOptimal
 from osc.evaluation import track
 from osc.laws import pointwise_optimal
-from osc.posture import default_posture
 from osc.qp import (
     CLIPPED,
     HARD,
     SOFT,
     QPLaw,
     QPLimits,
-    QPOperationalSpaceController,
+    qp_law,
     SolverUnavailableError,
     joint_acceleration_bounds,
 )
@@ -28,7 +27,7 @@ from robots.errors import InvalidValueError, NonFiniteError, OpspaceError, Shape
 
 ROBOTS = {name: robots.load(name) for name in ("planar3", "panda")}
 BACKENDS = {"persistent-osqp": (None, {"eps": 1e-9}), "daqp": ("daqp", {})}
-AGREE_RTOL = 1e-6  # issue 4 / spec check 8
+AGREE_RTOL = 1e-6  # QP vs analytic law with inactive bounds, relative
 
 
 def _states(robot, k, seed):
@@ -54,7 +53,7 @@ def test_equals_analytic_law_without_active_bounds(name, metric, backend):
         if ref.damping > 0:
             continue  # near a singularity the analytic law is damped on purpose; the QP is exact
         undamped += 1
-        cmd = law(snap, xdd, u1)
+        cmd = law(snap, None, xdd, u1)
         assert cmd.level == HARD and not cmd.fallback, f"{name=} {k=} {cmd.level=} {cmd.status=}"
         assert not cmd.active_torque.any() and not cmd.active_joint.any(), f"{name=} {k=}: a bound is active"
         rel = np.linalg.norm(cmd.u - ref.u) / np.linalg.norm(ref.u)
@@ -71,7 +70,7 @@ def test_back_ends_agree_with_active_torque_bounds(name):
     n_active = 0
     for k, (snap, xdd, u1) in enumerate(_states(robot, 10, seed=5)):
         xdd = 20.0 * xdd  # large enough to saturate some joints
-        a, b = fast(snap, xdd, u1), daqp(snap, xdd, u1)
+        a, b = fast(snap, None, xdd, u1), daqp(snap, None, xdd, u1)
         assert a.level == b.level, f"{name=} {k=} {a.level=} {b.level=}"
         for cmd in (a, b):
             assert np.all(np.abs(cmd.u) <= limits.u_hi), f"{name=} {k=}"
@@ -87,15 +86,15 @@ def test_tight_torque_limits_on_a_fast_figure_eight(name):
     robot = ROBOTS[name]
     base = default_reference(robot, "figure8")
     ref = FigureEight(base.center, base.a, base.b, 1.0 if name == "planar3" else 1.2, base.e1, base.e2)
-    posture = default_posture(robot, "khatib")
     # the analytic law needs more than half the torque here: the test is not vacuous
-    analytic = track(robot, OperationalSpaceController(robot, ref, "khatib", posture), ref, cycles=1)
+    analytic = track(robot, Controller(robot, PointwiseOptimal("khatib"), ref), ref, cycles=1)
     assert analytic.metrics["max_abs_torque_over_limit"] > 0.5, f"{name=} {analytic.metrics}"
-    ctrl = QPOperationalSpaceController(robot, ref, "khatib", posture, torque_limit_scale=0.5)
+    ctrl = Controller(robot, qp_law(robot, "khatib", torque_limit_scale=0.5), ref)
     result = track(robot, ctrl, ref, cycles=2, warmup_cycles=1)  # RMS over the second cycle
     m = result.metrics
     assert np.all(np.abs(result.log.u) <= 0.5 * robot.u_max), f"{name=}"
-    assert m["max_abs_torque_over_limit"] <= 1.0 and m["limit_violations"] == 0, f"{name=} {m}"
+    assert m["max_abs_torque_over_limit"] <= 0.5 + 1e-9 and m["limit_violations"] == 0, f"{name=} {m}"
+    assert m["torque_limit_scale"] == 0.5
     assert m["qp_fallback_steps"] > 0 and m["qp_max_residual"] > 0, f"{name=}: the bounds never bound"
     assert np.isfinite(m["rmse_m"]) and m["rmse_m"] < 0.5, f"{name=} {m['rmse_m']=}"
     print(f"{name}: torque-limited figure-eight RMS {m['rmse_m'] * 1e3:.2f} mm in cycle 2 (analytic, unlimited, "
@@ -119,11 +118,10 @@ def test_joint_position_limit_holds_in_mujoco_and_the_arm_recovers():
     x0 = robot.kinematics(robot.q_home).x.copy()
     # toward the base: the analytic law drives joint 2 0.06 rad below its lower limit
     ref = _OutAndBack(x0, x0 + np.array([-0.25, 0.0, 0.0]), 1.5, 0.5)
-    posture = default_posture(robot, "khatib")
     sim = robots.Simulation(robot, joint_limits=False)  # MuJoCo does not help
-    analytic = robots.rollout(sim, OperationalSpaceController(robot, ref, "khatib", posture), 2.0)
+    analytic = robots.rollout(sim, Controller(robot, PointwiseOptimal("khatib"), ref), 2.0)
     assert analytic.q[:, 1].min() < robot.q_min[1] - 0.03, "the analytic law no longer crosses: move the target"
-    ctrl = QPOperationalSpaceController(robot, ref, "khatib", posture)
+    ctrl = Controller(robot, qp_law(robot, "khatib"), ref)
     sim = robots.Simulation(robot, joint_limits=False)
     log = robots.rollout(sim, ctrl, 4.0)
     assert np.all(log.q >= robot.q_min) and np.all(log.q <= robot.q_max), "a joint crossed its limit"
@@ -131,7 +129,6 @@ def test_joint_position_limit_holds_in_mujoco_and_the_arm_recovers():
     assert np.all(np.abs(log.v) <= robot.v_max), "a speed limit was exceeded"
     err = np.linalg.norm(log.x[-1] - ref.at(log.t[-1]).x)
     assert err < 1e-4, f"no recovery after the target moved back: {err=:.2e} m"
-    assert ctrl.summary()["limit_violations"] == 0
 
 
 def test_limits_hold_when_the_target_is_out_of_reach_and_fast():
@@ -140,10 +137,9 @@ def test_limits_hold_when_the_target_is_out_of_reach_and_fast():
     robot = ROBOTS["panda"]
     x0 = robot.kinematics(robot.q_home).x.copy()
     ref = _OutAndBack(x0, x0 + np.array([0.6, 0.0, 0.0]), 1.0, 0.5)
-    ctrl = QPOperationalSpaceController(robot, ref, "khatib", default_posture(robot, "khatib"))
+    ctrl = Controller(robot, qp_law(robot, "khatib"), ref)
     log = robots.rollout(robots.Simulation(robot, joint_limits=False), ctrl, 3.5)
     s = ctrl.summary()
-    assert s["limit_violations"] == 0, s
     assert np.all(np.abs(log.v) <= robot.v_max) and np.all(log.q >= robot.q_min) and np.all(log.q <= robot.q_max)
     assert s["qp_fallback_steps"] > 100 and s["qp_max_residual"] > 1.0, s
     assert np.linalg.norm(log.x[-1] - ref.at(log.t[-1]).x) < 1e-4, "no recovery after the target came back"
@@ -154,7 +150,7 @@ def test_speed_limit_holds_in_mujoco():
     limits = QPLimits.from_robot(robot)._replace(v_max=np.full(3, 0.8))
     x0 = robot.kinematics(robot.q_home).x.copy()
     ref = MinimumJerk(x0, x0 + np.array([-0.5, 0.3]), 0.6)
-    ctrl = QPOperationalSpaceController(robot, ref, "khatib", default_posture(robot, "khatib"), limits=limits)
+    ctrl = Controller(robot, QPLaw(limits, "khatib"), ref)
     log = robots.rollout(robots.Simulation(robot), ctrl, 1.5)
     assert np.abs(log.v).max() <= 0.8, f"{np.abs(log.v).max()=}"
     assert np.abs(log.v).max() > 0.79, "the speed limit never bound: the test is vacuous"
@@ -166,7 +162,7 @@ def test_infeasible_task_falls_back_to_the_soft_task(backend):
     solver, settings = BACKENDS[backend]
     law = QPLaw(QPLimits.from_robot(robot, torque_limit_scale=0.5), "khatib", solver, **settings)
     for snap, xdd, u1 in _states(robot, 3, seed=7):
-        cmd = law(snap, 1e3 * xdd, u1)  # 1000 m/s^2 is beyond half the torque
+        cmd = law(snap, None, 1e3 * xdd, u1)  # 1000 m/s^2 is beyond half the torque
         assert cmd.fallback and cmd.level == SOFT, f"{cmd.level=} {cmd.status=}"
         assert cmd.residual > 1.0 and np.isfinite(cmd.u).all()
         assert np.all(np.abs(cmd.u) <= law.limits.u_hi) and cmd.active_torque.any()
@@ -179,7 +175,7 @@ def test_inconsistent_bounds_still_give_a_finite_bounded_command():
     robot = ROBOTS["panda"]
     law = QPLaw(QPLimits.from_robot(robot, torque_limit_scale=0.01))  # gravity alone needs more
     snap = robot.kinematics(robot.q_home, np.full(7, 1.0))
-    cmd = law(snap, np.zeros(3))
+    cmd = law(snap, None, np.zeros(3))
     assert cmd.fallback and cmd.level != HARD and cmd.level != CLIPPED, cmd.level
     assert np.isfinite(cmd.u).all() and np.all(np.abs(cmd.u) <= law.limits.u_hi)
     assert cmd.residual > 0
@@ -216,13 +212,13 @@ def test_bad_input_is_an_error_not_a_nan():
     law = QPLaw(QPLimits.from_robot(robot))
     snap = robot.kinematics(robot.q_home)
     with pytest.raises(ShapeError, match=r"expected shape \(2,\), got \(3,\)"):
-        law(snap, np.zeros(3))
+        law(snap, None, np.zeros(3))
     with pytest.raises(NonFiniteError):
-        law(snap, np.array([np.nan, 0.0]))
+        law(snap, None, np.array([np.nan, 0.0]))
     with pytest.raises(ShapeError):
-        law(snap, np.zeros(2), u1=np.zeros(7))
+        law(snap, None, np.zeros(2), u1=np.zeros(7))
     with pytest.raises(InvalidValueError, match="expected 3 joints"):
-        law(ROBOTS["panda"].kinematics(ROBOTS["panda"].q_home), np.zeros(3))
+        law(ROBOTS["panda"].kinematics(ROBOTS["panda"].q_home), None, np.zeros(3))
     with pytest.raises(InvalidValueError, match="torque_limit_scale"):
         QPLimits.from_robot(robot, torque_limit_scale=0.0)
     with pytest.raises(InvalidValueError, match="horizon_steps"):
@@ -238,14 +234,11 @@ def test_missing_solver_names_the_install_command():
     assert isinstance(info.value, OpspaceError) and "daqp" in str(info.value)  # lists the installed ones
 
 
-def test_controller_summary_counts_and_resets():
+def test_law_summary_counts_and_resets():
     robot = ROBOTS["planar3"]
-    ctrl = QPOperationalSpaceController(robot, default_reference(robot), torque_limit_scale=0.5)
+    ctrl = Controller(robot, qp_law(robot, torque_limit_scale=0.5), default_reference(robot))
     ctrl(0.0, robot.q_home, np.zeros(3))
     s = ctrl.summary()
-    assert s["qp_steps"] == 1 and s["limit_violations"] == 0 and s["torque_limit_scale"] == 0.5
-    beyond = robot.q_max + 0.1
-    ctrl(0.0, np.minimum(beyond, robot.q_max + 0.1), np.zeros(3))
-    assert ctrl.summary()["limit_violations_by_kind"]["position"] == 1
+    assert s["qp_steps"] == 1 and s["qp_fallback_steps"] == 0 and s["torque_limit_scale"] == 0.5
     ctrl.reset()
     assert ctrl.summary()["qp_steps"] == 0

@@ -119,20 +119,41 @@ class Simulation:
         """
         u = as_vector(u, self.robot.nv, "u")
         self.last_u = u
-        applied = u - self.friction * self.data.qvel
+        qpos, qvel, qacc, applied, warnings, no_warning = self._buffers()
+        # in place on MuJoCo's own buffers: each MjData attribute read builds a new array view
+        if self.friction.tobytes() == bytes(self.friction.nbytes):
+            applied[:] = u
+        else:
+            np.multiply(self.friction, qvel, out=applied)
+            np.subtract(u, applied, out=applied)
         if self.torque_noise:
-            applied = applied + self.torque_noise * self._rng.standard_normal(u.shape)
-        self.data.qfrc_applied[:] = applied
-        t = self.time
+            applied += self.torque_noise * self._rng.standard_normal(u.shape)
+        t = self.data.time
         mujoco.mj_step(self.model, self.data)
         self._steps += 1
-        self.qacc = self.data.qacc.copy()
-        # one vectorised look at the warning counters (iterating the struct list costs ~80 us)
-        if not (math.isfinite(self.data.qpos.sum() + self.data.qvel.sum()) and not self.data.warning.number.any()):
-            counts = self.data.warning.number
-            warned = [mujoco.mjtWarning(i).name for i in np.flatnonzero(counts)]
-            what = f"MuJoCo warning {', '.join(warned)}" if warned else "non-finite state"
-            raise SimulationError(f"{what} at step {self._steps} (t = {t:.4f} s) after applying u = {u}")
+        self.qacc = qacc.copy()
+        # the counters' bytes against zeros, and Python sums of short lists: ~1 us each, where a
+        # NumPy reduction on a 7-vector costs ~2-4 us and iterating the warning structs ~80 us
+        # (a NaN or an infinity anywhere makes the sum non-finite)
+        if warnings.tobytes() != no_warning or not math.isfinite(sum(qpos.tolist()) + sum(qvel.tolist())):
+            self._raise_step_error(t, u)
+
+    def _buffers(self):
+        """Views of ``data``'s qpos, qvel, qacc, qfrc_applied and warning counters, and the bytes
+        of zero counters; made once per MjData (views stay valid across ``mj_resetData`` and
+        ``mj_step``)."""
+        cached = self.__dict__.get("_views")
+        if cached is None or cached[0] is not self.data:
+            d = self.data
+            counts = d.warning.number
+            cached = self._views = (d, (d.qpos, d.qvel, d.qacc, d.qfrc_applied, counts, bytes(counts.nbytes)))
+        return cached[1]
+
+    def _raise_step_error(self, t: float, u: np.ndarray):
+        counts = self.data.warning.number
+        warned = [mujoco.mjtWarning(i).name for i in np.flatnonzero(counts)]
+        what = f"MuJoCo warning {', '.join(warned)}" if warned else "non-finite state"
+        raise SimulationError(f"{what} at step {self._steps} (t = {t:.4f} s) after applying u = {u}")
 
 
 @dataclasses.dataclass

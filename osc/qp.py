@@ -127,7 +127,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from robots.checks import as_array, as_vector
+from robots.checks import as_array, as_vector, readonly
 from robots.errors import InvalidValueError, NonFiniteError, ShapeError, UnknownNameError
 
 from .laws import solve_constrained, task_terms
@@ -258,6 +258,9 @@ class QPLimits(NamedTuple):
             decel = as_array(decel, (n,), "limits.decel")
             if np.any(decel <= 0):
                 raise InvalidValueError(f"limits.decel: expected values > 0 rad/s^2, got {decel.tolist()}")
+        arrays = (u_lo, u_hi, q_min, q_max, v_max) + (() if decel is None else (decel,))
+        for arr in arrays:  # the law caches what it derives from them
+            readonly(arr)
         return QPLimits(u_lo, u_hi, q_min, q_max, v_max, dt, int(k), float(frac), decel)
 
 
@@ -380,21 +383,44 @@ def braking_deceleration(
     return np.maximum(fraction * t * shape, MIN_DECEL)
 
 
+class _Viability:
+    """The bounds of :func:`joint_acceleration_bounds` for fixed limits, ``D`` and ``T``: the
+    constants are built once, so a step costs the state-dependent operations only (both sides
+    at once on 2n-vectors ``[upper; lower]``; each numpy call costs about 1 us)."""
+
+    def __init__(self, q_min, q_max, v_max, decel, T: float) -> None:
+        n = len(decel)
+        D2 = np.concatenate((decel, decel))
+        self.n = n
+        self.DT = D2 * T
+        self.neg_DT = -self.DT
+        self.DT2 = self.DT * self.DT
+        self.two_D = 2.0 * D2
+        self.v_cap = np.concatenate((v_max, v_max))
+        self.lim = np.concatenate((q_max, -q_min))
+        self.sign = np.concatenate((-np.ones(n), np.ones(n)))
+        self.inv_T = 1.0 / T
+
+    def __call__(self, q, v):
+        """``(a_lo, a_hi, inside)`` at ``(q, v)``; ``inside`` bool (n,): the joint's state is in
+        the viable set ``S_D`` (room on both sides and the clamp at ``-D`` inactive)."""
+        n, sign = self.n, self.sign
+        room = self.lim + sign * np.concatenate((q, q))  # q_max - q; q - q_min
+        w = np.sqrt(np.maximum(room, 0.0) * self.two_D + self.DT2)
+        w -= self.DT
+        np.minimum(w, self.v_cap, out=w)  # v'_max of each side
+        w += sign * np.concatenate((v, v))  # v'_max - v; v'_max + v
+        ok = np.minimum(w - self.neg_DT, room) >= 0.0
+        np.maximum(w, self.neg_DT, out=w)  # the clamp at -D, inactive inside S_D
+        w *= self.inv_T
+        hi = w[:n]
+        # the sides conflict only in a range narrower than one step's travel: then a_lo = a_hi
+        return np.minimum(-w[n:], hi), hi, ok[:n] & ok[n:]
+
+
 def _viability(q, v, q_min, q_max, v_max, decel, T: float):
-    """``(a_lo, a_hi, inside)``: the bounds of :func:`joint_acceleration_bounds` and, shape (n,),
-    whether each joint's state is in the viable set (the clamp at ``-D`` is inactive)."""
-    n = len(q)
-    # both sides at once on 2n-vectors [upper; lower] (each numpy call costs about 1 us)
-    D2 = np.concatenate((decel, decel))
-    DT = D2 * T
-    room = np.concatenate((q_max - q, q - q_min))
-    speed = np.minimum(np.sqrt(DT * DT + 2.0 * D2 * np.maximum(room, 0.0)) - DT, np.concatenate((v_max, v_max)))
-    w_raw = speed - np.concatenate((v, -v))
-    ok = (w_raw >= -DT) & (room >= 0.0)
-    w = np.maximum(w_raw, -DT) / T
-    hi = w[:n]
-    # the sides conflict only in a range narrower than one step's travel: then a_lo = a_hi
-    return np.minimum(-w[n:], hi), hi, ok[:n] & ok[n:]
+    """``(a_lo, a_hi, inside)`` of :class:`_Viability` built for one call."""
+    return _Viability(q_min, q_max, v_max, decel, T)(q, v)
 
 
 def joint_acceleration_bounds(q, v, q_min, q_max, v_max, decel, T: float) -> tuple[np.ndarray, np.ndarray]:
@@ -493,21 +519,33 @@ class _OSQPProblem:
         self.prob.setup(P, np.zeros(n + k), A, lo, -lo, **settings)
         self.n, self.m, self.k = n, m, k
         self.q = np.zeros(n + k)
+        self.lo, self.up = np.empty(m + 2 * n), np.empty(m + 2 * n)
+        self._box = None
+        solver = getattr(self.prob, "_solver", None)
+        self._solver = solver if hasattr(solver, "update_data_mat") else None
 
-    def solve(self, P, q, At, C, w: float, lo, up) -> Raw:
+    def solve(self, data: QPData, w: float) -> Raw:
+        """Update the problem with ``data`` (slack weight ``w``) and solve it, warm-started."""
         n, m, k = self.n, self.m, self.k
-        self.ax[:, :m] = At.T
-        self.ax[:, m + 1 :] = C.T
+        self.ax[:, :m] = data.At.T
+        self.ax[:, m + 1 :] = data.C  # M^-1 is symmetric: its columns are its rows
+        lo, up = self.lo, self.up
+        lo[:m] = data.bt
+        up[:m] = data.bt
+        if data.lb is not self._box:  # the torque box of a law is one array for every step
+            lo[m : m + n], up[m : m + n], self._box = data.lb, data.ub, data.lb
+        lo[m + n :] = data.cl
+        up[m + n :] = data.cu
         if k:
-            self.px[: len(self.p_idx)] = P.ravel()[self.p_idx]
+            self.px[: len(self.p_idx)] = data.P.ravel()[self.p_idx]
             self.px[len(self.p_idx) :] = w
             self.ax_full[: self.ax.size] = self.ax.ravel()
-            self.q[:n] = q
+            self.q[:n] = data.q
             Px, Ax, q = self.px, self.ax_full, self.q
         else:
-            Px, Ax = P.ravel()[self.p_idx], self.ax.ravel()
-        solver = getattr(self.prob, "_solver", None)
-        if solver is None or not hasattr(solver, "update_data_mat"):  # another osqp release: public API
+            Px, Ax, q = data.P.ravel()[self.p_idx], self.ax.ravel(), data.q
+        solver = self._solver
+        if solver is None:  # another osqp release: public API
             self.prob.update(Px=Px, q=q, Ax=Ax, l=lo, u=up)
             res = self.prob.solve(raise_error=False)
             info, x = res.info, res.x
@@ -518,9 +556,9 @@ class _OSQPProblem:
             solver.update_data_mat(P_x=Px, P_i=None, A_x=Ax, A_i=None)
             solver.solve()
             info, x = solver.info, solver.solution.x
-        x = x[:n]
-        finite = bool(np.isfinite(x).all())
-        return Raw(np.array(x) if finite else None, finite and info.status_val == 1, info.status, int(info.iter))
+        x = np.array(x[:n])
+        finite = math.isfinite(x.sum())  # NaN and inf propagate into the sum
+        return Raw(x if finite else None, finite and info.status_val == 1, info.status, int(info.iter))
 
 
 class PersistentOSQP:
@@ -557,8 +595,7 @@ class PersistentOSQP:
         prob = self._problems.get(slack)
         if prob is None or (prob.n, prob.m) != (n, m):
             prob = self._problems[slack] = _OSQPProblem(n, m, slack, self.settings)
-        lo, up = np.concatenate((data.bt, data.lb, data.cl)), np.concatenate((data.bt, data.ub, data.cu))
-        raw = prob.solve(data.P, data.q, data.At, data.C, soft_weight(data) if slack else 0.0, lo, up)
+        raw = prob.solve(data, soft_weight(data) if slack else 0.0)
         if raw.ok or raw.status == "primal infeasible" or self.rescue is None:
             return raw
         # undecided (maximum iterations, inaccurate): ADMM can stall on these degenerate small
@@ -662,6 +699,7 @@ class QPLaw:
         pm = np.minimum(POSITION_MARGIN, 0.25 * (limits.q_max - limits.q_min))
         self._joint_limits = (limits.q_min + pm, limits.q_max - pm, (1.0 - SPEED_MARGIN) * limits.v_max)
         self._decel = limits.decel
+        self._bounds = None
         self.metric = get_metric(metric)
         self.backend = make_backend(solver, **settings)
         self._braker = None
@@ -680,9 +718,11 @@ class QPLaw:
         lim = self.limits
         At, bt = task_terms(snap, xdd_ref, A, Adot_v)
         N = self.metric.matrix(snap)
-        if self._decel is None:  # fixed once: a D that changes while braking breaks the invariance
-            self._decel = max_deceleration(snap, lim.u_lo, lim.u_hi, lim.decel_fraction)
-        a_lo, a_hi, inside = _viability(snap.q, snap.v, *self._joint_limits, self._decel, lim.dt * lim.horizon_steps)
+        if self._bounds is None:  # fixed once: a D that changes while braking breaks the invariance
+            if self._decel is None:
+                self._decel = max_deceleration(snap, lim.u_lo, lim.u_hi, lim.decel_fraction)
+            self._bounds = _Viability(*self._joint_limits, self._decel, lim.dt * lim.horizon_steps)
+        a_lo, a_hi, inside = self._bounds(snap.q, snap.v)
         Minv_h = snap.Minv @ snap.h
         # cost (u - u1)^T N (u - u1) == 2 (1/2 u^T N u - (N u1)^T u) + const: same minimiser
         return QPData(N, -(N @ u1), At, bt, lim.u_lo, lim.u_hi, snap.Minv, a_lo + Minv_h, a_hi + Minv_h, a_lo, a_hi,
@@ -751,15 +791,14 @@ class QPLaw:
         # active: within ACTIVE_TOL of the bound, relative to the torque range / to 1 + |qdd|
         active_u = np.abs(u - self._u_mid) >= self._u_half_in
         gap = np.minimum(qdd - data.a_lo, data.a_hi - qdd)  # >= 0 inside the joint bounds
-        tol = ACTIVE_TOL * (1.0 + np.abs(qdd))
+        tol = np.abs(qdd) * ACTIVE_TOL + ACTIVE_TOL
         # at the levels that could not keep the joint rows, report the violated ones instead
         active_j = gap <= tol if level in (HARD, SOFT) else gap < -tol
-        met = gap >= -ACCEPT_TOL
-        viable = bool(data.inside.all() and met.all())
+        viable = bool(data.inside.all()) and float(gap.min()) >= -ACCEPT_TOL
         if not viable:
-            status = f"{status}; limits not certified: {_uncertified(data.inside, met)}"
-        return QPCommand(u, math.sqrt(r @ r), level != HARD, level, active_u, active_j, qdd, status, iters, solve_time,
-                         viable)  # fmt: skip
+            status = f"{status}; limits not certified: {_uncertified(data.inside, gap >= -ACCEPT_TOL)}"
+        residual = math.sqrt(r.dot(r))
+        return QPCommand(u, residual, level != HARD, level, active_u, active_j, qdd, status, iters, solve_time, viable)
 
     def _brake(self, data: QPData, why: str) -> Raw:
         """Level ``"brake"`` through qpsolvers (DAQP if installed, else OSQP): rare steps only."""

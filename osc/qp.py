@@ -18,7 +18,8 @@ Joint limits as acceleration bounds (:func:`joint_acceleration_bounds`)
 
 The formulation is the discrete-time viability constraint of Del Prete (2018), "Joint position
 and velocity bounds in discrete-time acceleration/torque control of robot manipulators", IEEE
-RA-L 3(1), eqs. (6)-(13), with a braking deceleration that stays valid while braking.
+Robotics and Automation Letters 3(1), 281-288, with a braking deceleration that stays valid
+while braking.
 
 *Step.* The plant integrates semi-implicit Euler over the control period ``T = dt`` [s]
 (MuJoCo's ``Euler`` integrator): ``v' = v + a T``, ``q' = q + v' T``, a [rad/s^2] held for the step.
@@ -112,10 +113,11 @@ Back ends
 ``solver=None`` (default): one native OSQP problem kept alive across steps
 (:class:`PersistentOSQP`): set up once with a fixed sparsity pattern, then ``update`` of the
 matrix values and vectors, warm start, polishing on, ``algebra="builtin"`` (a second one, in
-slack form, for the soft levels). Where OSQP leaves a solve undecided (maximum iterations,
+slack form, for the soft level). Where OSQP leaves a solve undecided (maximum iterations,
 "solved inaccurate"), DAQP settles it if installed. ``solver="daqp"``, ``"osqp"``, ...:
 ``qpsolvers.solve_problem`` with that solver, rebuilt at every call (:class:`QpsolversBackend`).
-Both solve the same data and agree within solver tolerance.
+Both solve the same data and agree within solver tolerance. The brake level, rare by design,
+always goes through ``qpsolvers`` (DAQP, or OSQP without it).
 """
 
 from __future__ import annotations
@@ -437,7 +439,7 @@ def joint_acceleration_bounds(q, v, q_min, q_max, v_max, decel, T: float) -> tup
         a_{hi} = \max\Big(\min\big(\tfrac{-DT + \sqrt{(DT)^2 + 2D(q_{max}-q)_+} - v}{T},
                  \tfrac{v_{max} - v}{T}\big),\ -D\Big)
 
-    and symmetrically ``a_lo`` (Del Prete 2018, eqs. (6)-(13)); derivation and the invariance
+    and symmetrically ``a_lo`` (Del Prete 2018); derivation and the invariance
     lemma in the module docstring. ``a_lo <= a_hi`` always.
     """
     a_lo, a_hi, _ = _viability(q, v, q_min, q_max, v_max, decel, T)
@@ -471,7 +473,7 @@ class QPData(NamedTuple):
 class Raw(NamedTuple):
     """What a back end returns: a finite candidate ``x`` (n,) or None, ``ok`` (solved to
     tolerance), ``status``, ``iterations``. A candidate that is not ``ok`` may still be
-    accepted at the soft levels if it meets the bounds (:meth:`QPLaw.__call__`)."""
+    accepted at the soft level if it meets the bounds (:meth:`QPLaw.__call__`)."""
 
     x: np.ndarray | None
     ok: bool
@@ -487,7 +489,7 @@ def soft_weight(data: QPData, weight: float | None = None) -> float:
 
 class _OSQPProblem:
     r"""One native OSQP problem with a fixed pattern, for the hard level (``slack=False``) or the
-    soft levels (``slack=True``).
+    soft level (``slack=True``).
 
     Variables ``z = u`` (n,) or ``z = (u, s)`` (n + m,). Rows ``[A~ (m); I (n); M^{-1} (n)]``, and
     with the slack ``[A~, -I]`` in the task rows, so that ``s = A~ u - b~`` and the cost
@@ -566,8 +568,8 @@ class PersistentOSQP:
 
     The hard level has variables u (n,) and constraint rows ``[A~ (m); I (n); M^{-1} (n)]``, set
     up once with a dense pattern for A~ and M^{-1} and the identity for the torque box, so every
-    step is an ``update(Px, q, Ax, l, u)`` plus a warm-started, polished solve. The soft levels
-    have a second problem of the same kind with the task slack (:class:`_OSQPProblem`), created
+    step is an ``update(Px, q, Ax, l, u)`` plus a warm-started, polished solve. The soft level
+    has a second problem of the same kind with the task slack (:class:`_OSQPProblem`), created
     at the first fallback and warm-started from the previous one.
 
     ``rescue``: a qpsolvers solver (default DAQP, if installed) for the rare solves OSQP leaves
@@ -576,6 +578,12 @@ class PersistentOSQP:
     """
 
     def __init__(self, eps: float = EPS, max_iter: int = 4000, rescue: str | None = "daqp", **settings) -> None:
+        import osqp
+
+        valid = sorted(k for k in dir(osqp.ext_builtin.OSQPSettings()) if not k.startswith("_"))
+        for key in settings:
+            if key not in valid:
+                raise UnknownNameError("OSQP setting", key, ["eps", "rescue", *valid])
         self.settings = dict(
             eps_abs=eps, eps_rel=eps, polishing=True, warm_starting=True, verbose=False, max_iter=max_iter,
             adaptive_rho_interval=25, polish_refine_iter=10, check_termination=5,  # fixed rho interval: deterministic
@@ -618,7 +626,7 @@ class QpsolversBackend:
             self.settings = dict(eps_abs=EPS, eps_rel=EPS, polishing=True)
 
     def solve(self, data: QPData, level: str) -> Raw:
-        r"""The same problems as :class:`PersistentOSQP`: at the soft levels in ``z = (u, s)``
+        r"""The same problems as :class:`PersistentOSQP`: at the soft level in ``z = (u, s)``
         with ``A~ u - s = b~`` and the cost ``1/2 u^T N u + q^T u + 1/2 w ||s||^2``."""
         import qpsolvers
 
@@ -662,10 +670,92 @@ class QpsolversBackend:
         return Raw(x if finite else None, ok, "solved" if ok else "not solved", 0)
 
 
+_DAQP_STATUS = {1: "solved", 2: "solved (soft)", -1: "primal infeasible", -2: "cycling", -3: "unbounded",
+                -4: "iteration limit", -5: "nonconvex", -6: "overdetermined initial active set"}  # fmt: skip
+"""DAQP's exit flags as statuses (the infeasible one spelt as OSQP does)."""
+
+
+class NativeDAQP:
+    r"""DAQP (Arnström, Bemporad & Axehill 2022, "A dual active-set solver for embedded quadratic
+    programming using recursive LDL^T updates", IEEE Transactions on Automatic Control) called
+    directly, without the ``qpsolvers`` layer: an exact active-set solution, warm-started with
+    the previous step's active set; ``solver="daqp-native"``.
+
+    The same problems as :class:`PersistentOSQP`: ``z = u`` at the hard level, ``z = (u, s)`` with
+    ``A~ u - s = b~`` at the soft level; simple bounds for the torque box, equality rows for the
+    task, inequality rows ``cl <= M^{-1} u <= cu``. ``eps``: DAQP's primal tolerance (default
+    its own, 1e-6); other settings go to ``daqp.solve``.
+    """
+
+    solver = "daqp-native"
+    EQUALITY, ACTIVE = 5, 1
+
+    def __init__(self, eps: float | None = None, **settings) -> None:
+        import inspect
+
+        import daqp
+
+        valid = [
+            k for k in inspect.signature(daqp.solve).parameters if k not in ("H", "f", "A", "bupper", "blower", "sense")
+        ]
+        for key in settings:
+            if key not in valid:
+                raise UnknownNameError("DAQP setting", key, ["eps", *valid])
+        self._daqp = daqp.solve
+        self.settings = dict(settings)
+        if eps is not None:
+            self.settings["primal_tol"] = float(eps)
+        self._work: dict = {}
+
+    def _workspace(self, n: int, m: int, slack: bool) -> dict:
+        key = (n, m, slack)
+        if key not in self._work:
+            k = m if slack else 0
+            A = np.zeros((m + n, n + k))
+            if slack:
+                A[:m, n:] = -np.eye(m)
+            bu, bl = np.full(n + k + m + n, _INF), np.full(n + k + m + n, -_INF)
+            sense = np.zeros(n + k + m + n, dtype=np.int32)
+            sense[n + k : n + k + m] = self.EQUALITY
+            self._work[key] = dict(H=np.zeros((n + k, n + k)), f=np.zeros(n + k), A=A, bu=bu, bl=bl, sense=sense, k=k)
+        return self._work[key]
+
+    def solve(self, data: QPData, level: str) -> Raw:
+        m, n = data.At.shape
+        slack = level != HARD
+        w = self._workspace(n, m, slack)
+        H, f, A, bu, bl, sense, k = w["H"], w["f"], w["A"], w["bu"], w["bl"], w["sense"], w["k"]
+        H[:n, :n] = data.P
+        f[:n] = data.q
+        if slack:
+            H[n:, n:] = np.diag(np.full(m, soft_weight(data)))
+        A[:m, :n] = data.At
+        A[m:, :n] = data.C
+        nb = n + k  # simple bounds: the torques (the slacks are free)
+        bu[:n], bl[:n] = data.ub, data.lb
+        bu[nb : nb + m] = data.bt
+        bl[nb : nb + m] = data.bt
+        bu[nb + m :], bl[nb + m :] = data.cu, data.cl
+        x, _, flag, info = self._daqp(H, f, A, bu, bl, sense, **self.settings)
+        # warm start: the next step starts from this step's active inequalities
+        lam = info["lam"]
+        sense[:] = np.where(lam != 0.0, self.ACTIVE, 0)
+        sense[nb : nb + m] = self.EQUALITY
+        x = np.array(x[:n])
+        ok = flag == 1 and math.isfinite(x.sum())
+        if flag != 1:
+            sense[:nb] = 0  # an unsuccessful active set is no start
+            sense[nb + m :] = 0
+        return Raw(x if ok else None, ok, _DAQP_STATUS.get(flag, f"daqp exit flag {flag}"), int(info["iterations"]))
+
+
 def make_backend(solver: str | None = None, **settings):
-    """``None``: :class:`PersistentOSQP`; a name: :class:`QpsolversBackend` with that solver."""
+    """``None``: :class:`PersistentOSQP`; ``"daqp-native"``: :class:`NativeDAQP`; another name:
+    :class:`QpsolversBackend` with that solver."""
     if solver is None:
         return PersistentOSQP(**settings)
+    if solver == NativeDAQP.solver:
+        return NativeDAQP(**settings)
     if not isinstance(solver, str):
         raise InvalidValueError(f"solver: expected None or a qpsolvers solver name, got {solver!r}")
     return QpsolversBackend(solver, **settings)

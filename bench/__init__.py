@@ -12,7 +12,7 @@ import importlib
 import statistics
 import time
 
-SUITES: tuple[str, ...] = ("laws", "qp", "policy_search", "learning", "learning_7dof")
+SUITES: tuple[str, ...] = ("laws", "qp", "policy_search", "learning", "fields")
 
 
 def median_us(fn, repeat: int = 2000, warmup: int = 200) -> float:

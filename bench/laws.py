@@ -20,10 +20,9 @@ import numpy as np
 import pinocchio as pin
 
 import robots
-from osc import OperationalSpaceController, default_reference, get_metric, pointwise_optimal
+from osc import Controller, default_reference, get_metric, make_law, pointwise_optimal
 from osc.posture import default_posture
 from osc.references import DEFAULT_GAINS, Target, reference_acceleration
-from osc.velocity import ResolvedVelocityController
 
 from . import median_us
 
@@ -88,8 +87,8 @@ def bench_robot(name: str, quick: bool = False) -> dict:
     if np.abs(floor() - check).max() > 1e-9 * np.abs(check).max():
         raise RuntimeError(f"{name}: the floor step does not compute the Khatib law")
     ref = default_reference(robot)
-    ctrl = OperationalSpaceController(robot, ref, "khatib", posture)
-    rv = ResolvedVelocityController(robot, ref)
+    ctrl = Controller(robot, make_law("khatib", robot), ref, posture)
+    rv = Controller(robot, make_law("resolved_velocity", robot), ref)
     clock = iter(range(10**9))  # strictly increasing times: the RMRC controller keeps integrating
 
     fns = {

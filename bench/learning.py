@@ -1,68 +1,140 @@
-"""Benchmark of the online learner (issue 5): per-step cost of the learned law and of learning.
+"""Benchmark of the online learners on every arm: the per-step cost of learning against the
+analytic law, and the learning loop against the analytic control loop, both measured in the same
+run so that the ratios hold across machines.
 
-Keys (planar3, Khatib metric, default :class:`learning.learner.LearnerConfig`, after a short
-babbling + tracking run so the fields exist):
+For each robot (``planar3``, ``panda``) and learner kind -- ``learn_osc`` (torque learner,
+Khatib metric, the robot's tuned :func:`learning.learner.kind_config`) and ``learn_rv``
+(resolved-velocity learner) -- a learner is first trained on the robot's own schedule
+(:func:`opspace.experiments.learning.train_one`, shortened) so that its fields exist; then:
 
-* ``predict_us`` -- the learned law alone, ``LearnedOSC.predict(snap, xdd)`` (activations,
-  blending); snapshot excluded;
-* ``predict_update_us`` -- one learning step ``command`` + ``observe``: activations, blended
-  prediction, shaped exploration, reward weight and the update of the active fields;
-* ``active_fields`` -- fields blended/updated at the timed state;
-* ``loop_x_realtime`` -- the whole learning loop (snapshot, reference, learner, MuJoCo step
-  through :class:`robots.Simulation`) as a multiple of real time, on the figure-eight;
-* ``sim_step_us``, ``kinematics_us`` -- references measured in the same run:
-  ``Simulation.step`` (with a ``reset`` to stay at the state) and ``Robot.kinematics`` alone.
+* ``learner_step_us`` -- one learning step as it runs in the loop: the learned law with
+  exploration (active fields, blend, exploration draw; for ``learn_rv`` inside the rate servo)
+  plus :meth:`~learning.learner.OnlineRWR.observe` (relabel, reward weight, update of the
+  active fields); median [us] at the trained state;
+* ``khatib_us`` -- the analytic Khatib law (N = M^-1, with its posture ``u1``) on the same
+  snapshot; ``analytic_us`` -- the analytic law of the same kind (Khatib, or the resolved-velocity
+  servo); ``learner_step_over_khatib``, ``learner_step_over_analytic`` the ratios;
+* ``learn_loop_realtime_x`` -- simulated seconds per wall second of the whole online learning
+  loop (:func:`learning.training.train` with the learned law driving: simulation, snapshot,
+  reference, learner); ``analytic_loop_realtime_x`` -- the same loop with the analytic law of the
+  same kind and no learner, from the same state; ``learn_loop_over_analytic_loop`` the ratio of
+  their wall times;
+* ``n_receptive_fields``, ``active_fields`` (blended at the timed state), ``sim_step_us`` and
+  ``kinematics_us`` (references, :func:`bench.reference_us`).
+
+Loops are timed alternately (learned, analytic, learned, ...) and the medians kept, so a load
+change on the machine hits both.
 """
 
 from __future__ import annotations
 
+import copy
+import statistics
 import time
 
-import numpy as np
-
 import robots
-from learning.learner import LearnedOSC, train
-from osc.references import default_reference, reference_acceleration
+from learning.laws import learned_law
+from learning.training import TRACKING, train
+from opspace.experiments.learning import Spec, plan, train_one
+from osc.catalog import make_law
+from osc.controller import Controller
+from osc.references import default_reference
 
 from . import median_us, reference_us
 
+KINDS = {"learn_osc": "osc", "learn_rv": "resolved_velocity"}
 
-def run(quick: bool = False) -> dict:
-    robot = robots.load("planar3")
-    ref = default_reference(robot)
-    learner = LearnedOSC(robot, seed=0, reference=ref)
-    sim = robots.Simulation(robot)
-    # 8 s of tracking = the soft-start ramp (two periods): the run ends at reference phase 0,
-    # where the continuation below (no ramp, reference clock = sim.time) picks up
-    train(learner, sim, ref, 8.0 if quick else 20.0, 8.0, seed=1)
-    loop_s = 4.0 if quick else 12.0
+
+def _analytic_loop(robot, sim, controller, seconds: float) -> float:
+    """Wall time [s] of ``seconds`` of the analytic control loop: snapshot, reference, law, step
+    (the loop of :func:`learning.training.train` without the learner)."""
+    steps = int(round(seconds / sim.dt))
+    controller.reset()
+    t0_sim = sim.time
     t0 = time.perf_counter()
-    hist = train(learner, sim, ref, 0.0, loop_s, seed=2, ramp_s=0.0)  # continues tracking, still learning
-    wall = time.perf_counter() - t0
-    if hist.diverged_at is not None:
-        loop_s = hist.diverged_at  # not expected; keeps the figure honest if it happens
-    # micro-benchmarks last: repeating one sample thousands of times corrupts the model
     snap = robot.kinematics(sim.q, sim.v)
-    xdd = reference_acceleration(ref.at(sim.time), snap.x, snap.xd)
+    for _ in range(steps):
+        sim.step(controller.command(sim.time - t0_sim, snap).u)
+        snap = robot.kinematics(sim.q, sim.v)
+    return time.perf_counter() - t0
+
+
+def bench_kind(robot_name: str, kind: str, quick: bool = False) -> dict:
+    robot = robots.load(robot_name)
+    reference = default_reference(robot)
+    # the robot's schedule, its tracking cut to the hand-over and whole periods: the run ends at
+    # reference phase 0, where the timed loops below pick up the reference from its start
+    first = plan(robot, Spec(kind=kind, second=False, ablation=False))
+    babble_s = min(first.babble_s, 20.0) if quick else first.babble_s
+    track_s = first.hold_s + first.ramp_s + first.reference_period * (1 if quick else 3)
+    spec = Spec(kind=kind, minutes=(babble_s + track_s) / 60.0, babble_s=babble_s, second=False, ablation=False)
+    p = plan(robot, spec)
+    run = train_one(robot, p, "A", 0, p.babbling, p.config)
+    learner = run.learner
+    dt = 1e-3
+    law = learned_law(learner, explore=True, dt=dt)
+    analytic = make_law("resolved_velocity" if kind == "resolved_velocity" else "khatib", robot)
+    khatib = make_law("khatib", robot)
+    # the loops, alternately, each from the trained state over the same simulation settings
+    loop_s = 2.0 if quick else 4.0
+    learn_wall, analytic_wall, learned_sim = [], [], []
+    for _ in range(2 if quick else 3):
+        sim = robots.Simulation(robot)
+        sim.reset(run.q, run.v)
+        trial = copy.deepcopy(learner)  # each round learns from the same state
+        t0 = time.perf_counter()
+        hist = train(
+            trial, sim, Controller(robot, learned_law(trial, explore=True, dt=dt), reference, None), loop_s, TRACKING
+        )
+        learn_wall.append(time.perf_counter() - t0)
+        learned_sim.append(max(hist.diverged_at, dt) if hist.diverged_at is not None else loop_s)
+        sim = robots.Simulation(robot)
+        sim.reset(run.q, run.v)
+        analytic_wall.append(_analytic_loop(robot, sim, Controller(robot, analytic, reference), loop_s))
+    lw, aw = statistics.median(learn_wall), statistics.median(analytic_wall)
+    # per-step costs last: repeating one sample thousands of times corrupts the model
+    sim = robots.Simulation(robot)
+    sim.reset(run.q, run.v)
+    ctrl = Controller(robot, law, reference, None)
+    snap = robot.kinematics(sim.q, sim.v)
+    target = reference.at(0.0)
+    xdd = ctrl.task.reference_acceleration(snap, target, ctrl.gains)
+    sim.step(law(snap, ctrl.task, xdd, None, target).u)
+    next_snap = robot.kinematics(sim.q, sim.v)
     qacc = sim.qacc.copy()
+    learner.observe(qacc, next_snap)
     repeat = 500 if quick else 3000
-    predict = median_us(lambda: learner.predict(snap, xdd), repeat)
-    active = len(learner.fields.locate(np.r_[snap.q, snap.v], allocate=False).idx)
 
     def learn_step():
-        learner.command(snap, xdd)
-        learner.observe(qacc)
+        law(snap, ctrl.task, xdd, None, target)
+        learner.observe(qacc, next_snap)
 
-    step = median_us(learn_step, repeat)
-    refs = reference_us(robot, snap, learner.predict(snap, xdd), repeat)
-    return {
-        "planar3": {
-            "predict_us": predict,
-            "predict_update_us": step,
-            "active_fields": active,
-            "n_receptive_fields": learner.fields.n_fields_,
-            "loop_sim_s": loop_s,
-            "loop_x_realtime": loop_s / wall,
-            **refs,
-        }
-    }
+    kh_ctrl = Controller(robot, khatib, reference)
+    u1 = kh_ctrl.posture(snap)
+    an_ctrl = Controller(robot, analytic, reference)
+    u1_an = None if an_ctrl.posture is None else an_ctrl.posture(snap)
+    out = {"learner_step_us": median_us(learn_step, repeat)}
+    out["khatib_us"] = median_us(lambda: khatib(snap, kh_ctrl.task, xdd, u1, target), repeat)
+    out["analytic_us"] = median_us(lambda: analytic(snap, an_ctrl.task, xdd, u1_an, target), repeat)
+    out["learner_step_over_khatib"] = out["learner_step_us"] / out["khatib_us"]
+    out["learner_step_over_analytic"] = out["learner_step_us"] / out["analytic_us"]
+    out["learn_loop_realtime_x"] = statistics.median(learned_sim) / lw
+    out["analytic_loop_realtime_x"] = loop_s / aw
+    out["learn_loop_over_analytic_loop"] = (lw / statistics.median(learned_sim)) / (aw / loop_s)
+    out["learn_loop_diverged"] = any(s < loop_s for s in learned_sim)  # then the loop figures are partial
+    out["trained_diverged_s"] = run.history.diverged_at
+    out["n_receptive_fields"] = learner.fields.n_fields_
+    out["active_fields"] = len(learner.fields.locate(learner.inputs.z(snap), allocate=False).idx)
+    out.update(reference_us(robot, snap, law(snap, ctrl.task, xdd, None, target).u, repeat))
+    return out
+
+
+def run(quick: bool = False) -> dict:
+    """``{"planar3": {"learn_osc": {...}, "learn_rv": {...}}, "panda": {...}}`` (keys in the module docstring)."""
+    return {name: {key: bench_kind(name, kind, quick) for key, kind in KINDS.items()} for name in ("planar3", "panda")}
+
+
+if __name__ == "__main__":
+    import json
+
+    print(json.dumps(run(quick=True), indent=1))

@@ -148,12 +148,14 @@ def test_tball_start_hits_the_ball_and_misses_the_zone(panda):
 
 
 def test_short_learning_run_improves_the_return(panda):
-    """PoWER on T-ball, 40 rollouts, seed 0: the mean policy's return rises by > 0.1 (the
-    landing term is -1.2 at the start)."""
-    task = make_tball(panda)
-    curve = learn(task, "power", 40, seed=0, eval_every=20)
-    assert curve.final_return > curve.initial_return + 0.1, f"{curve.returns=}"
-    assert len(curve.explored_returns) == 40
+    """PoWER on ball-in-a-cup from the imitation start, 30 rollouts, seed 0: the mean policy's
+    return rises from 0.56 (rim passed 7 cm off the axis) by more than 0.2, and some
+    exploration rollout catches the ball (the run takes about 15 s: the slowest test here)."""
+    task = make_ball_in_cup(panda)
+    curve = learn(task, "power", 30, seed=0, eval_every=30)
+    assert curve.final_return > curve.initial_return + 0.2, f"{curve.returns=}"
+    assert curve.first_success_rollout is not None, f"{curve.explored_returns=}"
+    assert len(curve.explored_returns) == 30 and list(curve.rollouts) == [0, 30]
 
 
 def test_bad_inputs_raise(panda):

@@ -31,11 +31,13 @@ from robots.scenes import TBall, tball
 from .episode import Gains, Record, SceneEpisode
 from .primitive import SkillTask, minimum_jerk_step
 
-SETTINGS = Settings(sigma=8.0, batch_size=10, vanilla_rate=10.0, natural_rate=0.5, fd_delta=3.0,
-                    power_variance=9.0)  # fmt: skip
-"""The methods' set-up on T-ball, in the scaled parameters (forcing units): exploration of about
-0.006 rad RMS on the joints (parameter std 3, per-step std 8; twice that made most rollouts miss
-the ball), 10 rollouts per gradient estimate."""
+SETTINGS = Settings(sigma=2.0, batch_size=10, vanilla_rate=3.0, natural_rate=10.0, fd_delta=0.75,
+                    power_variance=0.5625)  # fmt: skip
+"""The methods' set-up on T-ball, in the scaled parameters (forcing units), tuned on seed 0 over
+100 rollouts: the landing point moves about 7 mm per unit step of ``theta`` (Euclidean), so
+exploration is small (parameter std 0.75, per-step std 2: about 0.0015 rad RMS on the joints;
+four times that made FD's estimates noise) and so are the steps: Euclidean length 3 (30 made
+FD and REINFORCE lose the ball), Fisher length 10 (2 gained 0.01 in 100 rollouts)."""
 
 SWING_START = (0.0, -0.5, 0.0, -2.6, 0.0, 2.1, 0.785)
 """Joint positions [rad] of the Panda whose hand points down 0.32 m above the base plane, the bat
@@ -47,16 +49,18 @@ class Target:
     """Where the ball should land. ``direction``: desired horizontal direction from the tee [1],
     shape (2,); ``distance``: s* [m]; ``sigma_s``, ``sigma_e`` [m]: scales of the landing term;
     ``zone_depth``, ``zone_width`` [m]: half-sizes of the target zone; ``effort``: c [1/s];
-    ``limit``: kappa [1], the weight of the excess over the arm's limits."""
+    ``limit``: kappa [1], the weight of the excess over the arm's limits; ``temperature``: T of
+    the EM methods' ``exp(R / T)`` [1] (returns near the start differ by about 0.1-1)."""
 
     direction: tuple[float, float] = (0.0, 1.0)
-    distance: float = 0.58
+    distance: float = 0.56
     sigma_s: float = 0.1
     sigma_e: float = 0.1
-    zone_depth: float = 0.06
-    zone_width: float = 0.06
+    zone_depth: float = 0.05
+    zone_width: float = 0.05
     effort: float = 0.05
     limit: float = 20.0
+    temperature: float = 0.1
 
 
 @dataclass(frozen=True)
@@ -177,10 +181,11 @@ class TBallTask(SkillTask):
         return out
 
     def positive_rewards(self, rewards: np.ndarray) -> np.ndarray:
-        """For PoWER and eRWR: the return ``R <= 0`` as ``exp(R)`` at the last step (the
-        transformation of returns into improper probabilities, Dayan & Hinton 1997)."""
+        """For PoWER and eRWR: the return ``R <= 0`` as ``exp(R / T)`` at the last step, the
+        transformation of returns into improper probabilities (Dayan & Hinton 1997), with the
+        temperature ``T = target.temperature``."""
         out = np.zeros_like(rewards)
-        out[:, -1] = np.exp(rewards.sum(axis=1))
+        out[:, -1] = np.exp(rewards.sum(axis=1) / self.target.temperature)
         return out
 
     def success(self, outcome: Flight) -> bool:

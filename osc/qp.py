@@ -150,6 +150,8 @@ DECEL_SAMPLES = 512
 EPS = 1e-6
 """Default absolute and relative tolerance of the persistent OSQP path (polishing then makes the
 solution exact to round-off whenever it identifies the active set)."""
+DAQP_PRIMAL_TOL = 1e-9
+"""Primal tolerance of :class:`NativeDAQP` (DAQP's default is 1e-6)."""
 ACTIVE_TOL = 1e-7
 """A bound is reported active within this relative distance of it."""
 ACCEPT_TOL = 1e-3
@@ -402,17 +404,21 @@ class _Viability:
         self.lim = np.concatenate((q_max, -q_min))
         self.sign = np.concatenate((-np.ones(n), np.ones(n)))
         self.inv_T = 1.0 / T
+        self.tol = -ACCEPT_TOL * T
 
     def __call__(self, q, v):
         """``(a_lo, a_hi, inside)`` at ``(q, v)``; ``inside`` bool (n,): the joint's state is in
-        the viable set ``S_D`` (room on both sides and the clamp at ``-D`` inactive)."""
+        the viable set ``S_D`` (room on both sides and the clamp at ``-D`` inactive), to the
+        speed ``ACCEPT_TOL T`` [rad/s] a solver tolerance of :data:`ACCEPT_TOL` leaves."""
         n, sign = self.n, self.sign
         room = self.lim + sign * np.concatenate((q, q))  # q_max - q; q - q_min
         w = np.sqrt(np.maximum(room, 0.0) * self.two_D + self.DT2)
         w -= self.DT
         np.minimum(w, self.v_cap, out=w)  # v'_max of each side
         w += sign * np.concatenate((v, v))  # v'_max - v; v'_max + v
-        ok = np.minimum(w - self.neg_DT, room) >= 0.0
+        # inside S_D up to what the solver leaves: joint rows met to ACCEPT_TOL [rad/s^2] over
+        # one step (the planning margins absorb it); room compared as room / T [rad/s]
+        ok = np.minimum(w - self.neg_DT, room * self.inv_T) >= self.tol
         np.maximum(w, self.neg_DT, out=w)  # the clamp at -D, inactive inside S_D
         w *= self.inv_T
         hi = w[:n]
@@ -684,7 +690,7 @@ class NativeDAQP:
     The same problems as :class:`PersistentOSQP`: ``z = u`` at the hard level, ``z = (u, s)`` with
     ``A~ u - s = b~`` at the soft level; simple bounds for the torque box, equality rows for the
     task, inequality rows ``cl <= M^{-1} u <= cu``. ``eps``: DAQP's primal tolerance (default
-    its own, 1e-6); other settings go to ``daqp.solve``.
+    :data:`DAQP_PRIMAL_TOL`); other settings go to ``daqp.solve``.
     """
 
     solver = "daqp-native"
@@ -702,7 +708,8 @@ class NativeDAQP:
             if key not in valid:
                 raise UnknownNameError("DAQP setting", key, ["eps", *valid])
         self._daqp = daqp.solve
-        self.settings = dict(settings)
+        # the inactive rows are met to primal_tol [rad/s^2]: tight, so the state stays in S_D
+        self.settings = {"primal_tol": DAQP_PRIMAL_TOL, **settings}
         if eps is not None:
             self.settings["primal_tol"] = float(eps)
         self._work: dict = {}

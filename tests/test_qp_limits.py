@@ -42,6 +42,11 @@ URDF_ARMS = {  # example-robot-data arms: (file, task frame, joints locked)
     "z1": ("z1_description/urdf/z1.urdf", "gripperMover", ()),
 }
 ARMS = ("planar3", "panda", *URDF_ARMS)
+WEAK = {"talos_left_arm"}
+"""Arms where no torque in the box can keep the certificate in parts of the reachable set:
+Talos' gravity alone exceeds the shoulder's 22.3 N m in about 18 % of its joint range, and near
+the speed limits the Coriolis torques reach twice the limits. There the law must say so (and
+may then leave a limit); on the other arms every command of these runs is certified."""
 STEPS = 400  # 0.4 s closed loops: long enough to reach a limit from anywhere at these speeds
 
 
@@ -205,18 +210,24 @@ def test_braking_deceleration_is_seeded_positive_and_meets_c_at_home(name):
     name=st.sampled_from(ARMS),
     kind=st.sampled_from(["beyond_limits", "out_of_reach", "figure8"]),
     seed=st.integers(0, 2**32 - 1),
+    solver=st.sampled_from([None, "daqp-native"]),
 )
-def test_closed_loop_keeps_position_and_speed_limits(name, kind, seed):
-    """Random arm, random state inside S_D, aggressive reference: zero position and speed
-    violations while the commands are certified; on these arms they always are."""
+def test_closed_loop_keeps_position_and_speed_limits(name, kind, seed, solver):
+    """Random arm, random state inside S_D, aggressive reference, either fast back end: zero
+    position and speed violations while the commands are certified; on all but the WEAK arms
+    they always are, hence zero violations."""
     robot = arm(name)
-    law = qp_law(robot)
+    law = qp_law(robot, solver=solver)
     rng = np.random.default_rng(seed)
     q0, v0 = viable_state(robot, law.decel, rng)
     reference = aggressive_reference(robot, kind, rng, robot.kinematics(q0).x.copy())
     q, v, cmds = closed_loop(robot, law, reference, q0, v0)
-    label = f"{name=} {kind=} {seed=}"
+    label = f"{name=} {kind=} {seed=} {solver=}"
     bad, uncertified = assert_no_silent_violation(robot, q, v, cmds, label)
+    if name in WEAK:
+        if uncertified:
+            assert "limits not certified" in cmds[uncertified[0]].status, f"{label}: {cmds[uncertified[0]].status}"
+        return
     assert not uncertified, f"{label}: {len(uncertified)} uncertified steps, first: {cmds[uncertified[0]].status}"
     assert not bad.any()
     assert np.array_equal(law.decel, qp_law(robot).decel), "D changed during the run"

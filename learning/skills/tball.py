@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from learning.policy_search.tasks import Settings
+from learning.rwr import reward_weight
 from robots.errors import InvalidValueError
 from robots.scenes import TBall, tball
 
@@ -185,7 +186,8 @@ class TBallTask(SkillTask):
         transformation of returns into improper probabilities (Dayan & Hinton 1997), with the
         temperature ``T = target.temperature``."""
         out = np.zeros_like(rewards)
-        out[:, -1] = np.exp(rewards.sum(axis=1) / self.target.temperature)
+        tau = 1.0 / self.target.temperature
+        out[:, -1] = [reward_weight(-ret, tau) for ret in rewards.sum(axis=1)]
         return out
 
     def success(self, outcome: Flight) -> bool:

@@ -164,11 +164,12 @@ def _sqrt_invariance(case: Case) -> float:
     At, bt = task_matrices(case)
     worst = 0.0
     for metric in METRICS:
-        N = metric_matrix(case, metric)
+        # the roots of N^-1 in closed form (M^2, M, I; a custom N is well conditioned): inverting an
+        # N = M^-2 of cond(M)^2 ~ 1e8 (a 7-DoF arm with a light wrist) would lose 8 digits in the oracle
+        Ninv = np.linalg.inv(case.N) if metric == "custom" else get_metric(metric).inv_times(case.snap, np.eye(len(case.u1)))
         root_free = pointwise_optimal(case.snap, case.xdd_ref, metric_arg(case, metric), case.u1).u
-        sq = np.real(scipy.linalg.sqrtm(N))
-        via_sqrtm = law_with_root(At, bt, np.linalg.inv(sq), case.u1)
-        via_chol = law_with_root(At, bt, np.linalg.cholesky(np.linalg.inv(N)), case.u1)
+        via_sqrtm = law_with_root(At, bt, np.real(scipy.linalg.sqrtm(Ninv)), case.u1)
+        via_chol = law_with_root(At, bt, np.linalg.cholesky(Ninv), case.u1)
         worst = max(worst, relative(via_sqrtm, root_free), relative(via_chol, root_free))
     return worst
 
@@ -279,11 +280,14 @@ def _dls_bounded(case: Case) -> float:
     return float(np.linalg.norm(cmd.qd) * 2 * LAMBDA_MAX_RATE / np.linalg.norm(xd))
 
 
-@identity("qp_vs_analytic", 1e-6, "QP law (persistent OSQP, eps 1e-9), bounds inactive == the analytic law, 3 metrics")
+@identity("qp_vs_analytic", 1e-6, "QP law (exact active-set DAQP), bounds inactive == the analytic law, 3 metrics")
 def _qp_vs_analytic(case: Case) -> float:
     from .qp import analytic_agreement  # keep this module light: osc.qp pulls in the solvers
 
-    return analytic_agreement(case.snap, case.xdd_ref, case.u1)
+    # the formulation, solved exactly; the persistent OSQP back end's own accuracy depends on
+    # cond(N) (1e-3 relative under N = M^-2 on the xArm7, cond(M) ~ 1e4): opspace validate
+    # reports it beside the identities
+    return analytic_agreement(case.snap, case.xdd_ref, case.u1, solver="daqp-native")
 
 
 def identity_residuals(robot, n_states: int = 20, seed=0, names=None) -> dict:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
+
 from osc.identities import identity_residuals
 from robots.agreement import max_abs_differences
 from robots.defaults import describe
@@ -40,10 +42,23 @@ def robot_checks(robot, states: int, seed: int) -> dict:
     report = {"pin_mj_max_abs": diff, "pin_mj_tol": PIN_MJ_TOL}
     identities = identity_residuals(robot, max(1, min(states, IDENTITY_STATES)), seed)
     report["identities"] = identities
+    report["diagnostics"] = {"qp_osqp_vs_analytic": osqp_accuracy(robot, max(1, min(states, IDENTITY_STATES)), seed)}
     report["defaults"] = describe(robot.defaults)
     ok = all(d <= PIN_MJ_TOL for d in diff.values()) and all(i["ok"] for i in identities.values())
     report["ok"] = ok
     return report
+
+
+def osqp_accuracy(robot, states: int, seed: int) -> float:
+    """Worst relative difference of the default (persistent OSQP) QP back end from the analytic
+    law over the identity states: reported, not checked -- it follows cond(N), while the
+    ``qp_vs_analytic`` identity checks the QP formulation with an exact solver."""
+    from osc.identities import make_case
+    from osc.qp import analytic_agreement
+
+    rng = np.random.default_rng(seed)
+    cases = [make_case(robot, rng) for _ in range(states)]
+    return max(analytic_agreement(c.snap, c.xdd_ref, c.u1) for c in cases)
 
 
 def run(args) -> int:

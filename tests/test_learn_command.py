@@ -1,0 +1,73 @@
+"""`opspace learn` for every robot and law (one experiment runner): a saved model is what
+`opspace track --law learned` runs; every option works on every robot or is refused with one
+line before any work starts. Test-sized budgets (seconds); the headline figures are in BENCHMARKS.md."""
+
+import json
+
+import pytest
+
+import robots
+from opspace.cli import main
+
+XARM = str(robots.example_robot_data_urdf("xarm_description/urdf/xarm7.urdf"))
+QUICK = ["--minutes", "0.2", "--babble-s", "4", "--cycles", "1", "--quiet", "--jobs", "1", "--json"]
+
+
+def _learn(capsys, *argv):
+    code = main(["learn", *QUICK, *argv])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    return json.loads(out)
+
+
+@pytest.mark.parametrize(
+    "robot_args, law",
+    [(["--robot", "planar3"], "osc"), (["--robot", "panda"], "osc"), (["--robot", "panda"], "resolved_velocity"),
+     (["--urdf", XARM, "--frame", "link_eef"], "osc")],
+)  # fmt: skip
+def test_learn_saves_a_model_that_track_runs(capsys, tmp_path, robot_args, law):
+    model = tmp_path / "m.npz"
+    r = _learn(capsys, *robot_args, "--law", law, "--save", str(model), "--no-second", "--no-ablation")
+    assert model.is_file() and r["saved"] == str(model)
+    assert r["law"] == law and r["sim_s"] == pytest.approx(12.0) and r["curve"]["t_s"], r
+    err_key = "median_rel_velocity_err" if law == "resolved_velocity" else "median_rel_torque_err"
+    assert err_key in r and r["rmse_analytic_m"] < 0.2  # a 12-s run ends mid-way: the analytic loop starts off the path
+    assert main(["track", *robot_args, "--law", "learned", "--model", str(model), "--cycles", "0.5", "--json"]) == 0
+    tracked = json.loads(capsys.readouterr().out)
+    assert tracked["law"] == "learned" and tracked["steps"] > 0
+
+
+def test_a_model_refuses_another_robot(capsys, tmp_path):
+    model = tmp_path / "p3.npz"
+    _learn(capsys, "--robot", "planar3", "--save", str(model), "--no-second", "--no-ablation")
+    assert main(["track", "--robot", "panda", "--law", "learned", "--model", str(model)]) == 2
+    assert "trained on" in capsys.readouterr().err
+
+
+def test_second_learner_and_ablation_on_the_panda(capsys):
+    # the comparison options work on every robot (here off by default, asked for)
+    r = _learn(capsys, "--robot", "panda", "--second", "--ablation", "--jobs", "2")
+    assert "two_learner_disagreement" in r and "ablation_no_reward" in r
+    assert set(r["train_wall_s"]) == {"A", "B", "plain A", "plain B"}
+
+
+@pytest.mark.parametrize(
+    "argv, match",
+    [
+        (["--minutes", "-1"], "--minutes"), (["--minutes", "nan"], "--minutes"), (["--babble-s", "0"], "--babble-s"),
+        (["--jobs", "0"], "--jobs"), (["--seed", "-1"], "--seed"), (["--cycles", "0"], "--cycles"),
+        (["--set", "width_q=abc"], "expected a finite number"), (["--set", "reward=no"], "True or False"),
+        (["--set", "ridge=nan"], "finite number"), (["--set", "bogus=1"], "learner setting"),
+        (["--set", "tau_min=10", "--set", "tau_max=1"], "tau_min <= tau_max"), (["--set", "exponent_clip=-5"], "exponent_clip"),
+        (["--robot", "panda", "--payload-change", "-5"], "payload_change"), (["--payload", "-1"], "--payload"),
+        (["--law", "resolved_velocity", "--robot", "panda", "--friction", "0.5"], "kinematic law"),
+        (["--law", "resolved_velocity", "--metric", "khatib"], "--metric"),
+        (["--robot", "planar3", "--null-amplitude", "0.2"], "null_amplitude"),
+        (["--save", "no/such/folder/m.npz"], "does not exist"), (["--plot", "out.txt"], ".png"),
+        (["--robot", "planar3", "--urdf", XARM, "--frame", "link_eef"], "not both"),
+    ],
+)  # fmt: skip
+def test_bad_arguments_exit_2_with_one_line_before_any_work(capsys, argv, match):
+    assert main(["learn", "--quiet", *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert match in err and len(err.splitlines()) == 1, err

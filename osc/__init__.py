@@ -21,6 +21,7 @@ checks of the analytic identities, run by ``opspace validate``).
 
 from .catalog import ANALYTIC_LAWS, make_law
 from .controller import Controller
+from .evaluation import TrackResult, track
 from .laws import Command, KhatibClassical, PointwiseOptimal, khatib_classical, null_space_cost, pointwise_optimal
 from .metrics import METRICS, Metric, get_metric
 from .posture import ModelBasedPosture, ModelFreePosture, default_posture
@@ -65,6 +66,7 @@ __all__ = [
     "ServoCommand",
     "Target",
     "Task",
+    "TrackResult",
     "WeightedRate",
     "damped_least_squares",
     "default_posture",
@@ -79,4 +81,5 @@ __all__ = [
     "qp_law",
     "reference_acceleration",
     "resolved_velocity",
+    "track",
 ]

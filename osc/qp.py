@@ -58,9 +58,11 @@ clamp ``max(., -D)`` is inactive inside ``S_D``; with ``d_upper, d_lower >= 0`` 
 ``"hard"`` and ``"soft"`` do, to solver tolerance), every later state is in ``S_D``: no joint
 leaves its position or speed limits. The premise is checked at run time, exactly, by the QP
 itself: it is the feasibility of the joint rows within the torque box, and by Lemma 2 (C) at the
-current state suffices for it. Because ``D`` does not change, a state certified once stays
-certified; a per-state ``D`` that shrinks while braking (an earlier version of this module)
-breaks Lemma 1 and lets a joint cross its limit on steps that all reported "solved".
+current state suffices for it. Because ``D`` does not change, the set ``S_D`` a state was
+certified in is the set its successors are certified in; a per-state ``D`` that shrinks while
+braking (an earlier version of this module) moves that set under the state, breaks Lemma 1 and
+let a joint cross its limit on steps that all reported "solved". Solver tolerance: the joint
+rows hold to :data:`ACCEPT_TOL` [rad/s^2] at worst, which the planning margins below absorb.
 
 *Choice of D* (:func:`braking_deceleration`, used by :meth:`QPLimits.from_robot`): the
 largest ``D = t * d0`` (shape ``d0_i = u_lim_i / M_ii(q_home)`` [rad/s^2]) meeting (C) at a

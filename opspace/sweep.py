@@ -20,8 +20,9 @@ compared on one seed differ by the metric, not by the noise), and derived seeds 
 so a command that uses ``seed + 1`` for a second learner never reuses another replicate's seed.
 
 Results. Each finished job is written atomically to ``<out>/<key>.json`` (``key``: a hash of the
-job's full argument list), so an interrupted sweep resumes without redoing finished jobs, and a
-grid that grows reuses the jobs it shares with an earlier one. :func:`aggregate` groups the jobs
+job's full argument list) with the hash of the code it ran (:func:`code_version`), so an
+interrupted sweep resumes without redoing finished jobs, a grid that grows reuses the jobs it
+shares with an earlier one, and a job finished by other code is run again. :func:`aggregate` groups the jobs
 by everything but the seed and gives, for every numeric figure of the result JSON, the mean, the
 sample standard deviation, the Student-t 95 % interval of the mean, the worst and the per-seed
 values. A 95 % t-interval from five seeds is wide (``t_{0.975, 4} = 2.78``): report it.
@@ -480,12 +481,17 @@ def run_sweep(
     out = Path(out) if out is not None else grid.default_out()
     out.mkdir(parents=True, exist_ok=True)
     save_text_atomic(out / "sweep.json", json.dumps(grid.spec(), indent=2) + "\n")
+    code = code_version()
     records: dict[int, dict] = {}
+    stale = 0
     if not fresh:
         for job in all_jobs:
             rec = _read_record(out, job)
-            if rec is not None:
+            if rec is not None and rec.get("code") == code:
                 records[job.index] = rec
+            stale += rec is not None and rec.get("code") != code
+    if stale:
+        print(f"sweep: {stale} finished job(s) in {out} ran on other code; running them again", file=sys.stderr)
     todo = [j for j in all_jobs if j.index not in records]
     n_reused = len(records)
     from tqdm import tqdm
@@ -501,7 +507,7 @@ def run_sweep(
     )
 
     def finished(job: Job, res: dict) -> None:
-        rec = _record(job, res)
+        rec = {**_record(job, res), "code": code}
         save_text_atomic(out / f"{job.key}.json", json.dumps(rec, indent=1, sort_keys=True, default=_to_builtin) + "\n")
         records[job.index] = rec
         bar.update(1)
@@ -517,6 +523,28 @@ def run_sweep(
     finally:
         bar.close()
     return SweepResult(grid, out, [records[j.index] for j in all_jobs], len(todo), n_reused, backend)
+
+
+CODE_PACKAGES = ("robots", "osc", "learning", "opspace", "bench")
+CODE_SUFFIXES = (".py", ".toml", ".urdf", ".xml")
+
+
+def code_version() -> str:
+    """A hash of the sources a job runs (:data:`CODE_PACKAGES`: their .py, .toml, .urdf and
+    .xml files). A finished job is reused only by a sweep on the same code: after an edit,
+    the results of the old code are not mixed with the new ones."""
+    import importlib.util
+
+    h = hashlib.sha256()
+    for pkg in CODE_PACKAGES:
+        spec = importlib.util.find_spec(pkg)
+        if spec is None or not spec.submodule_search_locations:
+            continue
+        root = Path(list(spec.submodule_search_locations)[0])
+        for path in sorted(p for p in root.rglob("*") if p.suffix in CODE_SUFFIXES and "__pycache__" not in p.parts):
+            h.update(f"{pkg}/{path.relative_to(root).as_posix()}\0".encode())
+            h.update(path.read_bytes())
+    return h.hexdigest()[:16]
 
 
 def _record(job: Job, res: dict) -> dict:

@@ -237,6 +237,11 @@ def test_killed_sweep_resumes_without_redoing_finished_jobs(tmp_path):
     # a grown grid reuses the jobs it shares
     grown = sweep.run_sweep(Grid(grid.command, grid.fixed, seeds=tuple(range(9))), out, "process", progress=False)
     assert grown.n_reused == 8 and grown.n_run == 1
+    # a job finished by other code is run again
+    rec = json.loads((out / f"{res.records[0]['key']}.json").read_text())
+    (out / f"{rec['key']}.json").write_text(json.dumps({**rec, "code": "other"}))
+    again = sweep.run_sweep(grid, out, "process", progress=False)
+    assert again.n_reused == 7 and again.n_run == 1 and again.records[0]["code"] == sweep.code_version()
 
 
 def _job_files(out: Path) -> list:

@@ -1,4 +1,5 @@
-r"""Locally weighted affine models over Gaussian receptive fields (algorithms.md section 4.5, 10).
+r"""Locally weighted affine models over Gaussian receptive fields (Schaal & Atkeson 1998, RFWR;
+Vijayakumar, D'Souza & Schaal 2005, LWPR; per-field reward weighting as in Peters & Schaal 2008).
 
 A bank of K fields over an input ``z`` (the joint state ``(q, qd)``, or ``q`` alone, or any
 vector). Field k has centre ``c_k`` and diagonal metric ``D`` (``D = diag(1 / width^2)``):
@@ -17,7 +18,8 @@ linearisation at its centre.
 
 Each field keeps exponentially forgotten weighted sufficient statistics with activation-scaled
 forgetting ``lambda_k = 1 - (1 - lambda) w_k`` and a ridge toward its initial parameters
-(spec section 10; plain forgetting RLS winds up on periodic data):
+(plain forgetting RLS winds up on periodic data: along a periodic orbit most ``z - c`` directions
+are unexcited, and its inverse grows like ``lambda^-n`` there):
 
 .. math::
 

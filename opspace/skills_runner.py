@@ -26,6 +26,7 @@ COMPARISON = {
     "tball": {"budget": 500, "methods": {"enac": 5, "fd": 5, "reinforce": 5, "gpomdp": 5}},
 }
 """The benchmark: per task the rollout budget and the seeds of each method."""
+_PANDA_URDF = "panda_description/urdf/panda.urdf"
 
 
 def make_task(name: str, robot=None):
@@ -113,6 +114,7 @@ def curve_report(curve) -> dict:
         "curve_returns": curve.returns,
         "curve_successes": curve.successes.astype(int),
         "explored_returns": curve.explored_returns,
+        "theta": curve.theta,
     }
 
 
@@ -207,7 +209,7 @@ def record_video(task, theta, path, fps: int = 30, width: int = 480, height: int
 
     traj = task.integrate(np.asarray(theta, dtype=float)[None])
     rec, outcome = task.run_record(task.references(traj)[0])
-    urdf = robots.example_robot_data_urdf("panda_description/urdf/panda.urdf")
+    urdf = robots.example_robot_data_urdf(_PANDA_URDF)
     xml = with_meshes(task.robot, task.scene_mjcf(), urdf)
     job = (xml, rec.qpos, rec.t, str(path), fps, width, height)
     try:
@@ -217,6 +219,33 @@ def record_video(task, theta, path, fps: int = 30, width: int = 480, height: int
         with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
             pool.submit(_render, *job).result()
     return outcome
+
+
+def filmstrip(task, thetas: dict, path, times, width: int = 320, height: int = 240, camera=None) -> None:
+    """One row of frames per labelled parameter vector (``{label: theta}``) at ``times`` [s],
+    the Panda with its STL meshes, saved as a PNG (rendered in this process: needs
+    ``MUJOCO_GL=egl`` set before ``mujoco`` was imported)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    import robots
+    from robots.render import frames, model_with_meshes
+
+    model = model_with_meshes(task.robot, task.scene_mjcf(), robots.example_robot_data_urdf(_PANDA_URDF))
+    fig, axes = plt.subplots(len(thetas), len(times), figsize=(3 * len(times), 2.4 * len(thetas)), squeeze=False)
+    for row, (label, theta) in zip(axes, thetas.items(), strict=True):
+        rec, _ = task.run_record(task.references(task.integrate(np.asarray(theta, dtype=float)[None]))[0])
+        picks = [min(int(np.searchsorted(rec.t, s)), len(rec.t) - 1) for s in times]
+        images = frames(model, rec.qpos[picks], None, 30, width, height, camera)
+        for ax, image, s in zip(row, images, times, strict=True):
+            ax.imshow(image)
+            ax.set_title(f"{label}, t = {s:.1f} s", fontsize=8)
+            ax.axis("off")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
 
 
 def main(argv=None) -> int:

@@ -131,9 +131,12 @@ def analytic_controller(learner, reference, gains=None, robot=None, friction=0.0
     return Controller(robot, _TrueModel(law, fr) if np.any(fr) else law, reference, learner.posture, gains)
 
 
-def learned_controller(learner, reference, gains=None) -> Controller:
-    """The learned law (exploration off, no learning) as a controller on ``reference``."""
-    return Controller(learner.robot, learned_law(learner, k=RATE_GAIN), reference, None, gains)
+def learned_controller(learner, reference, gains=None, fallback: str = "none") -> Controller:
+    """The learned law (exploration off, no learning; ``fallback`` where it is not supported,
+    :data:`learning.laws.FALLBACKS`) as a controller on ``reference``; the posture is the
+    learner's (used only by the ``"posture"`` fallback)."""
+    law = learned_law(learner, k=RATE_GAIN, fallback=fallback)
+    return Controller(learner.robot, law, reference, getattr(learner, "posture", None), gains)
 
 
 class ClosedLoops(NamedTuple):
@@ -145,17 +148,27 @@ class ClosedLoops(NamedTuple):
     analytic_nominal: object = None
 
 
-def _run(robot, ctrl, reference, cycles, warmup, plant, q0, v0):
+def _run(robot, ctrl, reference, cycles, warmup, plant, q0, v0, cycle_s=None):
     sim = plant()
     sim.reset(q0, v0)
     try:
-        return track(robot, ctrl, reference, cycles, sim=sim, warmup_cycles=warmup)
+        return track(robot, ctrl, reference, cycles, sim=sim, warmup_cycles=warmup, cycle_s=cycle_s)
     except SimulationError:
         return None
 
 
 def closed_loops(
-    learner, reference, q0, v0, cycles: float = 5, warmup_cycles: float = 1, gains=None, payload=0.0, friction=0.0
+    learner,
+    reference,
+    q0,
+    v0,
+    cycles: float = 5,
+    warmup_cycles: float = 1,
+    gains=None,
+    payload=0.0,
+    friction=0.0,
+    cycle_s=None,
+    fallback: str = "none",
 ) -> ClosedLoops:
     """(b) The learned law (exploration off) and the analytic law from ``(q0, v0)`` at reference
     time 0 for ``cycles`` periods, each in a fresh simulation of the plant (``learner.robot``
@@ -167,17 +180,20 @@ def closed_loops(
         return Simulation(robot, payload=payload, friction=friction)
 
     wrong = payload > 0 or np.any(np.asarray(friction) > 0)
+    learned = learned_controller(learner, reference, gains, fallback)
     loops = [
-        _run(robot, learned_controller(learner, reference, gains), reference, cycles, warmup_cycles, plant, q0, v0),
-        analytic_loop(learner, reference, q0, v0, cycles, warmup_cycles, payload, friction, gains),
+        _run(robot, learned, reference, cycles, warmup_cycles, plant, q0, v0, cycle_s),
+        analytic_loop(learner, reference, q0, v0, cycles, warmup_cycles, payload, friction, gains, cycle_s),
     ]
     if wrong:
         nominal = analytic_controller(learner, reference, gains)
-        loops.append(_run(robot, nominal, reference, cycles, warmup_cycles, plant, q0, v0))
+        loops.append(_run(robot, nominal, reference, cycles, warmup_cycles, plant, q0, v0, cycle_s))
     return ClosedLoops(*loops)
 
 
-def analytic_loop(learner, reference, q0, v0, cycles=5, warmup_cycles=1, payload=0.0, friction=0.0, gains=None):
+def analytic_loop(
+    learner, reference, q0, v0, cycles=5, warmup_cycles=1, payload=0.0, friction=0.0, gains=None, cycle_s=None
+):
     """The analytic law of the TRUE plant (``learner.robot`` with ``payload`` [kg] and viscous
     ``friction`` [N m s/rad]) in closed loop on that plant from ``(q0, v0)``: a TrackResult,
     or None on a simulation error."""
@@ -185,7 +201,7 @@ def analytic_loop(learner, reference, q0, v0, cycles=5, warmup_cycles=1, payload
     true_robot = robot.with_payload(payload) if payload > 0 else robot
     ctrl = analytic_controller(learner, reference, gains, true_robot, friction)
     return _run(robot, ctrl, reference, cycles, warmup_cycles,
-                lambda: Simulation(robot, payload=payload, friction=friction), q0, v0)  # fmt: skip
+                lambda: Simulation(robot, payload=payload, friction=friction), q0, v0, cycle_s)  # fmt: skip
 
 
 def joint_deviation(log_a, log_b) -> float:
@@ -233,13 +249,25 @@ def rate_errors(learner, inputs) -> np.ndarray:
 
 
 def evaluate(
-    learner, reference, q0, v0, cycles: float = 5, warmup_cycles: float = 1, stride: int = 10, payload=0.0, friction=0.0
+    learner,
+    reference,
+    q0,
+    v0,
+    cycles: float = 5,
+    warmup_cycles: float = 1,
+    stride: int = 10,
+    payload=0.0,
+    friction=0.0,
+    cycle_s=None,
+    fallback: str = "none",
 ) -> dict:
     """(a)-(c) for one learner: closed loops from ``(q0, v0)`` on the plant (see
     :func:`closed_loops`), errors along the learned closed loop (every ``stride``-th step; torque
     learners: against ``||u*||`` and ``||u* - h||`` of the true model; velocity learners: the
-    relative rate error), task RMS of both loops, joint deviation. JSON-ready dict; the loops
-    under ``"_loops"`` and the errors under ``"_err"``."""
+    relative rate error), task RMS of both loops, joint deviation, the fraction of the learned
+    loop's steps that were unsupported (and handed to ``fallback``). ``cycle_s`` [s]: the period
+    of a non-periodic reference. JSON-ready dict; the loops under ``"_loops"``, the errors under
+    ``"_err"`` (against ``||u*||``) and ``"_err_dyn"``."""
     robot = learner.robot
     if learner.output == "velocity":
         recording = _Recording(LearnedRate(learner))
@@ -247,14 +275,15 @@ def evaluate(
         ana = analytic_controller(learner, reference)
         plant = lambda: Simulation(robot)  # noqa: E731
         loops = ClosedLoops(
-            _run(robot, learned, reference, cycles, warmup_cycles, plant, q0, v0),
-            _run(robot, ana, reference, cycles, warmup_cycles, plant, q0, v0),
+            _run(robot, learned, reference, cycles, warmup_cycles, plant, q0, v0, cycle_s),
+            _run(robot, ana, reference, cycles, warmup_cycles, plant, q0, v0, cycle_s),
         )
-        steps = int(round(warmup_cycles * reference.period / 1e-3))  # every servo input after the warm-up
+        period = reference.period if math.isfinite(reference.period) else (cycle_s or 4.0)
+        steps = int(round(warmup_cycles * period / 1e-3))  # every servo input after the warm-up
         err = rate_errors(learner, recording.inputs[steps:])
         err_dyn = np.array([])
     else:
-        loops = closed_loops(learner, reference, q0, v0, cycles, warmup_cycles, None, payload, friction)
+        loops = closed_loops(learner, reference, q0, v0, cycles, warmup_cycles, None, payload, friction, cycle_s, fallback)
         err = err_dyn = np.array([])
         if loops.learned is not None:
             st = states_of(loops.learned.log, robot, reference, robot.defaults.gains, stride)
@@ -271,6 +300,8 @@ def evaluate(
         else joint_deviation(loops.learned.log, loops.analytic.log),
         "time_to_divergence_s": 0.0 if loops.learned is None else time_to_divergence(loops.learned),
         "n_receptive_fields": learner.fields.n_fields_,
+        "unsupported_fraction": None if loops.learned is None else loops.learned.metrics.get("unsupported_fraction"),
+        "fallback_fraction": None if loops.learned is None else loops.learned.metrics.get("fallback_fraction"),
     }
     if loops.analytic_nominal is not None:
         out["rmse_analytic_nominal_m"] = loops.analytic_nominal.metrics["rmse_m"]
@@ -280,5 +311,131 @@ def evaluate(
     if learner.output == "torque":
         sd = stats(err_dyn)
         out.update(median_rel_torque_err_dynamic=sd["median"], p95_rel_torque_err_dynamic=sd["p95"])
-    out["_loops"], out["_err"] = loops, err
+    out["_loops"], out["_err"], out["_err_dyn"] = loops, err, err_dyn
     return out
+
+
+# -- over a region, not only along one curve -----------------------------------------------------------
+HELDOUT_KEYS = ("median_rel_torque_err", "p95_rel_torque_err", "median_rel_torque_err_dynamic",
+                "p95_rel_torque_err_dynamic", "median_rel_velocity_err", "p95_rel_velocity_err")  # fmt: skip
+
+
+def from_home(robot, reference, duration: float | None = None, transition_s: float = 2.0):
+    """``reference`` (``duration`` [s] of it; default one period) preceded by a rest-to-rest
+    minimum-jerk move from the home task point to its start and ramped in and out of rest, as one
+    :class:`osc.sequences.Curriculum`: a closed loop can then start at rest at home."""
+    from osc.sequences import Curriculum
+
+    start = robot.kinematics(robot.q_home).x
+    return Curriculum([reference], transition_s, None if duration is None else [duration], start=start)
+
+
+def heldout(learner, references: dict, fallback: str = "nominal", stride: int = 10, payload=0.0, friction=0.0) -> dict:
+    """The learned and the analytic closed loops on each reference of ``references`` (name ->
+    Reference, e.g. trajectories drawn from the training region with a seed the training never
+    used), each from the home configuration at rest (:func:`from_home`), the learned law handing
+    unsupported states to ``fallback``.
+
+    Returns ``{"trajectories": {name: figures}, "aggregate": figures}``: per trajectory the task
+    RMS of both loops [m], the median / p95 relative error along the learned loop (of ``||u*||``
+    and of ``||u* - h||`` for torque learners; the rate error for velocity learners), the joint
+    deviation between the loops [rad], ``diverged``, ``fallback_fraction``; the aggregate pools
+    the errors of all trajectories (median / p95), takes the mean and worst RMS, the worst joint
+    deviation, the number diverged and the mean fallback fraction. The analytic closed-loop logs
+    are kept under ``"_logs"`` (for :func:`region_map`).
+    """
+    robot = learner.robot
+    rows, pooled, pooled_dyn, logs = {}, [], [], []
+    for name, ref in references.items():
+        path = from_home(robot, ref)
+        ev = evaluate(learner, path, robot.q_home, np.zeros(robot.nv), 1, 0, stride, payload, friction, path.duration,
+                      fallback)  # fmt: skip
+        loops = ev["_loops"]
+        row = {k: ev.get(k) for k in ("rmse_learned_m", "rmse_analytic_m", "joint_dev_rad", "fallback_fraction")}
+        row.update({k: ev[k] for k in HELDOUT_KEYS if k in ev})
+        row["diverged"] = loops.learned is None or ev["time_to_divergence_s"] is not None
+        rows[name] = row
+        pooled.append(ev["_err"])
+        pooled_dyn.append(ev["_err_dyn"])
+        if loops.analytic is not None:
+            logs.append((path, loops.analytic.log))
+    err, err_dyn = np.concatenate(pooled), np.concatenate(pooled_dyn)
+    key = "rel_velocity_err" if learner.output == "velocity" else "rel_torque_err"
+    s, sd = stats(err), stats(err_dyn)
+
+    def column(k):
+        return [r[k] for r in rows.values() if r[k] is not None]
+
+    rms = column("rmse_learned_m")
+    agg = {
+        f"median_{key}": s["median"],
+        f"p95_{key}": s["p95"],
+        "rmse_learned_m": float(np.mean(rms)) if rms else None,
+        "rmse_learned_worst_m": float(np.max(rms)) if rms else None,
+        "rmse_analytic_m": float(np.mean(column("rmse_analytic_m"))),
+        "joint_dev_rad": float(np.max(column("joint_dev_rad"))) if column("joint_dev_rad") else None,
+        "diverged": int(sum(r["diverged"] for r in rows.values())),
+        "fallback_fraction": float(np.mean(column("fallback_fraction"))) if column("fallback_fraction") else None,
+        "trajectories": len(rows),
+    }
+    if learner.output == "torque":
+        agg.update(median_rel_torque_err_dynamic=sd["median"], p95_rel_torque_err_dynamic=sd["p95"])
+    return {"trajectories": rows, "aggregate": agg, "_logs": logs}
+
+
+def region_map(learner, logs, region, n_states: int = 1000, seed=0, gains=None) -> dict:
+    """Learned against analytic commands over the region, not only along curves: ``n_states``
+    states, half of them taken from the analytic closed loops ``logs`` (``[(reference, Log)]``,
+    e.g. :func:`heldout`'s) and half perturbed copies of those (joint offsets and velocities of
+    the order of a field width, task accelerations [m/s^2] or velocities [m/s] drawn within the
+    region's caps instead of the reference's).
+
+    Returns ``{"median", "p95", "supported_fraction", "median_supported", "states"}`` and, for a
+    map over task position, ``"_x"`` (K, m), ``"_err"`` (K,), ``"_supported"`` (K,).
+    """
+    robot = learner.robot
+    gains = Gains(*(robot.defaults.gains if gains is None else gains))
+    rng = np.random.default_rng(seed)
+    pool = [(ref, log, i) for ref, log in logs for i in range(len(log.t))]
+    if not pool:
+        return {"median": None, "p95": None, "supported_fraction": None, "median_supported": None, "states": 0}
+    picks = rng.choice(len(pool), size=n_states, replace=len(pool) < n_states)
+    cfg = learner.config
+    dq = cfg.width_q  # [rad]: a field width (also for scaled inputs: z = q / width_q)
+    dv = cfg.width_qd if cfg.field_space == "q_qd" else 0.1  # [rad/s]
+    xs, errs, sup = [], [], []
+    rate = WeightedRate(cfg.weight) if learner.output == "velocity" else None
+    for k, p in enumerate(picks):
+        ref, log, i = pool[p]
+        q, v = log.q[i].copy(), log.v[i].copy()
+        perturbed = k >= n_states // 2
+        if perturbed:
+            q = np.clip(q + dq * rng.standard_normal(robot.nv), robot.q_min, robot.q_max)
+            v = v + dv * rng.standard_normal(robot.nv)
+        snap = robot.kinematics(q, v)
+        if learner.output == "velocity":
+            xd = rng.uniform(-1, 1, robot.m) * region.speed_max / np.sqrt(robot.m) if perturbed else ref.at(log.t[i]).xd
+            y_a = rate(snap, snap.J, xd, -cfg.k0 * (q - learner.q_rest)).qd
+            y_l = learner.predict(snap, xd)
+        else:
+            if perturbed:
+                xdd = rng.uniform(-1, 1, robot.m) * region.accel_max / np.sqrt(robot.m)
+            else:
+                xdd = reference_acceleration(ref.at(log.t[i]), snap.x, snap.xd, gains)
+            y_a = pointwise_optimal(snap, xdd, learner.metric, learner.posture(snap)).u
+            y_l = learner.predict(snap, xdd)
+        xs.append(snap.x)
+        errs.append(np.linalg.norm(y_l - y_a) / max(np.linalg.norm(y_a), 1e-12))
+        sup.append(learner.support(snap) >= learner.fields.w_gen)
+    errs, sup = np.array(errs), np.array(sup)
+    s = stats(errs)
+    return {
+        "median": s["median"],
+        "p95": s["p95"],
+        "supported_fraction": float(np.mean(sup)),
+        "median_supported": stats(errs[sup])["median"],
+        "states": int(n_states),
+        "_x": np.array(xs),
+        "_err": errs,
+        "_supported": sup,
+    }

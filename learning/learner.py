@@ -318,6 +318,8 @@ class OnlineRWR:
         self.samples = 0
         self.last_omega = 1.0
         self.last_support = 0.0
+        self.region = None
+        """The :class:`osc.region.Region` it was trained on (set by the experiment; saved)."""
         self._pending: Pending | None = None
 
     # -- the law -----------------------------------------------------------------------------------
@@ -421,6 +423,8 @@ class OnlineRWR:
             running=np.array(running, dtype=float),
             weighting=np.array(self.weighting.state() if self.weighting is not None else [], dtype=float),
         )
+        if self.region is not None:  # where it was trained (osc.region.Region)
+            arrays.update(self.region.state())
         save_npz_atomic(path, arrays)
 
 
@@ -471,7 +475,8 @@ def make_learner(robot, config: LearnerConfig | None = None, seed=None, **overri
 def load(path, robot, seed=None) -> OnlineRWR:
     """Read a learner written by :meth:`OnlineRWR.save` for ``robot``. A corrupt file, another
     format, a crafted field or a model of another robot raise :class:`~robots.errors.ModelFileError`."""
-    arrays = load_npz(path, ("format", "robot", "fingerprint", "shape", "config", "running", "weighting"))
+    # a projected weighting saves NaN for a running mean it has not started yet
+    arrays = load_npz(path, ("format", "robot", "fingerprint", "shape", "config", "running", "weighting"), nonfinite=("weighting",))
     if str(arrays["format"]) != FILE_FORMAT:
         raise ModelFileError(f"{path}: format {str(arrays['format'])!r}, expected {FILE_FORMAT!r}")
     if str(arrays["fingerprint"]) != robot_fingerprint(robot) or arrays["shape"].tolist() != [robot.nv, robot.m]:
@@ -496,4 +501,8 @@ def load(path, robot, seed=None) -> OnlineRWR:
     learner.ess.E0, learner.ess.E1, learner.ess.E2 = (float(x) for x in running[1:])
     if learner.weighting is not None:
         learner.weighting.set_state(arrays["weighting"], path)
+    if "region_center" in arrays:
+        from osc.region import Region
+
+        learner.region = Region.from_state(arrays)
     return learner

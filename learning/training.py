@@ -164,3 +164,15 @@ class Handover:
 
     def at(self, t: float):
         return self._hold if t < self.hold_s else self.start.at(t - self.hold_s)
+
+
+class Shifted:
+    """``reference`` from time ``offset`` [s] on: ``at(t) = reference.at(t + offset)`` (a later
+    chunk of one continuous schedule)."""
+
+    def __init__(self, reference, offset: float) -> None:
+        self.reference, self.offset = reference, float(offset)
+        self.period = getattr(reference, "period", math.inf)
+
+    def at(self, t: float):
+        return self.reference.at(t + self.offset)

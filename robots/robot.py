@@ -23,7 +23,7 @@ import pinocchio as pin
 
 from .checks import as_vector, readonly
 from .errors import InvalidValueError, NonFiniteError, UnknownNameError
-from .mjcf import build_mjcf, joint_axis, payload_inertia
+from .mjcf import build_mjcf, compile_mjcf, joint_axis, payload_inertia
 
 _F64 = np.dtype(np.float64)
 _LWA = pin.LOCAL_WORLD_ALIGNED
@@ -142,7 +142,7 @@ class Robot:
         self._position_task = max(rows) < 3
         self._full_position = rows == (0, 1, 2)
         self.mjcf = build_mjcf(model, name, task_frame, frame_id=self.frame_id)
-        self.mj_model = mujoco.MjModel.from_xml_string(self.mjcf)
+        self.mj_model = compile_mjcf(self.mjcf, name)
         self.site_id = mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_SITE, task_frame)
         self._zero = np.zeros(self.nv)
         if defaults is None:
@@ -173,7 +173,7 @@ class Robot:
         text = build_mjcf(
             self.model, self.name, self.task_frame, joint_limits=joint_limits, armature=armature, frame_id=self.frame_id
         )
-        return mujoco.MjModel.from_xml_string(text)
+        return compile_mjcf(text, self.name)
 
     def with_payload(self, mass: float) -> Robot:
         """The same robot with a payload sphere of ``mass`` [kg] at the task point, on BOTH sides.

@@ -10,7 +10,8 @@ import robots
 from opspace.cli import main
 
 XARM = str(robots.example_robot_data_urdf("xarm_description/urdf/xarm7.urdf"))
-QUICK = ["--minutes", "0.2", "--babble-s", "4", "--cycles", "1", "--quiet", "--jobs", "1", "--json"]
+QUICK = ["--minutes", "0.2", "--babble-s", "4", "--cycles", "1", "--quiet", "--jobs", "1", "--json", "--curriculum", "figure8",
+         "--heldout", "0"]  # fmt: skip
 
 
 def _learn(capsys, *argv):
@@ -35,6 +36,37 @@ def test_learn_saves_a_model_that_track_runs(capsys, tmp_path, robot_args, law):
     assert main(["track", *robot_args, "--law", "learned", "--model", str(model), "--cycles", "0.5", "--json"]) == 0
     tracked = json.loads(capsys.readouterr().out)
     assert tracked["law"] == "learned" and tracked["steps"] > 0
+
+
+def test_region_training_reports_heldout_region_map_and_region(capsys, tmp_path):
+    # the default schedule: a random curriculum in the region, then held-out trajectories drawn
+    # with a seed training never used (here 1, plus the named figure8, circle and point)
+    model = tmp_path / "p3.npz"
+    r = _learn(capsys, "--curriculum", "region", "--heldout", "1", "--no-second", "--no-ablation", "--save", str(model))
+    held = r["heldout"]
+    assert set(held["trajectories"]) == {"random0", "figure8", "circle", "point"}
+    for key in ("median_rel_torque_err", "p95_rel_torque_err", "rmse_learned_m", "rmse_analytic_m", "joint_dev_rad",
+                "diverged", "fallback_fraction"):  # fmt: skip
+        assert key in held["aggregate"], key
+        assert all(key in row for row in held["trajectories"].values()), key
+    assert set(r["region_map"]) >= {"median", "p95", "supported_fraction"} and r["region_map"]["states"] == 1000
+    assert r["region"]["size_m"] == [0.8, 0.5]
+    # a path from data inside the region, tracked by the saved model (it carries its region)
+    import numpy as np
+
+    from osc.paths import save_reference
+
+    t = np.linspace(0.0, 4.0, 201)
+    x = np.stack([1.5 + 0.2 * np.sin(np.pi * t / 2), 1.0 + 0.1 * np.sin(np.pi * t)], axis=1)
+    path = tmp_path / "path.csv"
+    save_reference(path, t, x)
+    assert main(["track", "--law", "learned", "--model", str(model), "--reference", str(path), "--json"]) == 0
+    tracked = json.loads(capsys.readouterr().out)
+    assert tracked["trajectory"] == str(path) and "fallback_fraction" in tracked
+    far = tmp_path / "far.csv"
+    save_reference(far, t, x + [1.0, 0.0])
+    assert main(["track", "--law", "learned", "--model", str(model), "--reference", str(far)]) == 2
+    assert "outside the region" in capsys.readouterr().err
 
 
 def test_a_model_refuses_another_robot(capsys, tmp_path):

@@ -53,6 +53,11 @@ def add_arguments(p) -> None:
         what = "learner B (the two-learner disagreement)" if flag == "second" else "the no-reward ablation"
         g.add_argument(f"--{flag}", dest=flag, action="store_true", default=None, help=f"train {what}")
         g.add_argument(f"--no-{flag}", dest=flag, action="store_false", help=f"skip {what}")
+    p.add_argument("--curriculum", choices=("region", "figure8"), default="region",
+                   help="online phase: random references inside the robot's training region (default) or its figure-eight preset")  # fmt: skip
+    p.add_argument("--heldout", type=int, default=10, help="random held-out trajectories of the region evaluated (default 10)")
+    p.add_argument("--fallback", choices=("nominal", "posture", "none"), default="nominal",
+                   help="what the learned law does where it has no support, in the held-out evaluation (default nominal)")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print the JSON report (otherwise a table)")
     p.add_argument("--plot", metavar="FILE.png", help="write learning curves, paths, joints and errors")
     p.add_argument("--save", metavar="FILE.npz", help="save learner A (then: opspace track --law learned --model FILE)")
@@ -109,6 +114,7 @@ def spec_of(args):
         positive(args.sigma, "--sigma", allow_zero=True)
     if args.null_amplitude is not None:
         positive(args.null_amplitude, "--null-amplitude")
+    positive(args.heldout, "--heldout", integer=True, allow_zero=True)
     return Spec(
         kind=args.law,
         metric=args.metric,
@@ -126,6 +132,9 @@ def spec_of(args):
         consistency=args.consistency,
         overrides=overrides(args.set),
         sigma=args.sigma,
+        curriculum=args.curriculum,
+        heldout=args.heldout,
+        fallback=args.fallback,
     )
 
 
@@ -199,4 +208,30 @@ def table(r: dict) -> str:
         lines.append(f"(learner A diverged {r['diverged_during_training_s']:.1f} s into a tracking phase)")
     if ab and ab.get("diverged_during_training_s") is not None:
         lines.append(f"(no-reward learner diverged {ab['diverged_during_training_s']:.1f} s into a tracking phase)")
+    if "heldout" in r:
+        lines += ["", heldout_table(r)]
+    return "\n".join(lines)
+
+
+def heldout_table(r: dict) -> str:
+    """The held-out trajectories (one row each, then the aggregate) and the region map, as text."""
+    held, rmap = r["heldout"], r.get("region_map", {})
+    key = "median_rel_velocity_err" if r["law"] == "resolved_velocity" else "median_rel_torque_err"
+    p95 = key.replace("median", "p95")
+    head = f"{'held-out trajectory':22s}{'median':>9s}{'p95':>9s}{'RMS learned':>13s}{'RMS analytic':>14s}{'joint dev':>11s}{'fallback':>10s}"
+    lines = [head]
+    rows = {**held["trajectories"], "aggregate": held["aggregate"]}
+    for name, row in rows.items():
+        div = " diverged" if row.get("diverged") is True or (name == "aggregate" and row.get("diverged")) else ""
+        lines.append(
+            f"{name:22s}{_fmt(row.get(key), 100, ' %', 2):>9s}{_fmt(row.get(p95), 100, ' %', 1):>9s}"
+            f"{_fmt(row.get('rmse_learned_m'), 1e3, ' mm', 3):>13s}{_fmt(row.get('rmse_analytic_m'), 1e3, ' mm', 3):>14s}"
+            f"{_fmt(row.get('joint_dev_rad'), 1, ' rad', 3):>11s}{_fmt(row.get('fallback_fraction'), 100, ' %', 1):>10s}{div}"
+        )
+    if rmap:
+        lines.append(
+            f"region map ({rmap['states']} states): median {_fmt(rmap['median'], 100, ' %')}, p95 "
+            f"{_fmt(rmap['p95'], 100, ' %')}, supported {_fmt(rmap['supported_fraction'], 100, ' %', 0)} "
+            f"(median where supported {_fmt(rmap['median_supported'], 100, ' %')})"
+        )
     return "\n".join(lines)

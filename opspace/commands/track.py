@@ -28,20 +28,27 @@ def add_arguments(p) -> None:
     p.add_argument("--law", choices=LAWS, default="khatib",
                    help="a metric name (the point-wise optimal law with that N), khatib_classical, resolved_velocity, qp, or learned")  # fmt: skip
     p.add_argument("--trajectory", choices=TRAJECTORIES, default="figure8", help="the robot's default reference of this kind")
-    p.add_argument("--cycles", type=float, default=3, help="reference periods to run (default 3)")
+    p.add_argument("--reference", metavar="FILE",
+                   help="track a path from data instead (.csv or .npz with t, x[, xd, xdd]; see osc.paths), "
+                        "reached from home by a minimum-jerk move; it must stay in the training region")  # fmt: skip
+    p.add_argument("--outside-region", action="store_true",
+                   help="with --reference: allow a path outside the robot's training region and caps (analytic laws)")  # fmt: skip
+    p.add_argument("--cycles", type=float, help="reference periods to run (default 3; a path from data: 1, its whole length)")
     p.add_argument("--json", action="store_true", help="print the JSON report (otherwise a summary)")
     p.add_argument("--plot", metavar="FILE.png", help="write desired vs actual path and the error over time")
     g = p.add_argument_group("--law qp")
     g.add_argument("--metric", choices=METRICS, help="the metric N of the QP (default khatib)")
     g.add_argument("--torque-limit-scale", type=float, help="torque bounds: S * u_max (default 1)")
     g.add_argument("--qp-solver", help="a qpsolvers solver, rebuilt every step (default: persistent native OSQP)")
-    p.add_argument_group("--law learned").add_argument(
-        "--model", metavar="FILE.npz", help="a learned law saved by `opspace learn --save FILE.npz`"
-    )
+    g = p.add_argument_group("--law learned")
+    g.add_argument("--model", metavar="FILE.npz", help="a learned law saved by `opspace learn --save FILE.npz`")
+    g.add_argument("--fallback", choices=("nominal", "posture", "none"),
+                   help="where the learned law has no support: the nominal analytic law (default), the PD posture, or none")  # fmt: skip
 
 
 def _check(args) -> None:
-    positive(args.cycles, "--cycles")
+    if args.cycles is not None:
+        positive(args.cycles, "--cycles")
     if args.law != "qp":
         for flag, val in (("--metric", args.metric), ("--torque-limit-scale", args.torque_limit_scale),
                           ("--qp-solver", args.qp_solver)):  # fmt: skip
@@ -49,6 +56,10 @@ def _check(args) -> None:
                 raise InvalidValueError(f"{flag} applies to --law qp only (got --law {args.law})")
     elif args.torque_limit_scale is not None:
         positive(args.torque_limit_scale, "--torque-limit-scale")
+    if args.outside_region and not args.reference:
+        raise InvalidValueError("--outside-region goes with --reference FILE")
+    if args.fallback is not None and args.law != "learned":
+        raise InvalidValueError(f"--fallback applies to --law learned only (got --law {args.law})")
     if (args.law == "learned") != bool(args.model):
         raise InvalidValueError(
             "--law learned needs --model FILE.npz (written by opspace learn --save)"
@@ -57,16 +68,15 @@ def _check(args) -> None:
         )
 
 
-def controller_of(args, robot, reference):
+def controller_of(args, robot, reference, learner=None):
     """The :class:`osc.controller.Controller` the arguments describe."""
     from osc.catalog import make_law
     from osc.controller import Controller
 
     if args.law == "learned":
         from learning.consistency import learned_controller
-        from learning.learner import load
 
-        return learned_controller(load(args.model, robot), reference)
+        return learned_controller(learner, reference, fallback=args.fallback or "nominal")
     options = {}
     if args.law == "qp":
         options = {"torque_limit_scale": args.torque_limit_scale or 1.0, "solver": args.qp_solver}
@@ -80,14 +90,35 @@ def run(args) -> int:
     _check(args)
     plot_path = output_path(args.plot, "--plot", (".png", ".pdf", ".svg"))
     robot, _ = robot_from_args(args)
-    reference = default_reference(robot, args.trajectory)
-    controller = controller_of(args, robot, reference)
-    result = track(robot, controller, reference, args.cycles)
-    report = {"robot": robot.name, "law": args.law, "trajectory": args.trajectory, **result.metrics}
+    learner = None
+    if args.law == "learned":
+        from learning.learner import load
+
+        learner = load(args.model, robot)
+    cycle_s = None
+    if args.reference:
+        from learning.consistency import from_home
+        from osc.paths import horizon, load_reference
+
+        from osc.region import Region
+
+        # a learned law holds in the region it was trained on; any law, in the robot's region
+        region = getattr(learner, "region", None) or Region.of(robot)
+        if args.outside_region and learner is not None:
+            raise InvalidValueError("--outside-region: a learned law is only valid in the region it was trained on")
+        path = load_reference(args.reference, m=robot.m, region=None if args.outside_region else region)
+        reference = from_home(robot, path, horizon(path))
+        cycle_s, trajectory = reference.duration, str(args.reference)
+        cycles = args.cycles or 1.0
+    else:
+        reference, trajectory, cycles = default_reference(robot, args.trajectory), args.trajectory, args.cycles or 3.0
+    controller = controller_of(args, robot, reference, learner)
+    result = track(robot, controller, reference, cycles, cycle_s=cycle_s, warmup_cycles=0 if cycle_s else None)
+    report = {"robot": robot.name, "law": args.law, "trajectory": trajectory, **result.metrics}
     if plot_path is not None:
         from opspace.experiments.plots import plot_tracking
 
-        plot_tracking(result, plot_path, title=f"{robot.name} {args.law} {args.trajectory}")
+        plot_tracking(result, plot_path, title=f"{robot.name} {args.law} {trajectory}")
         report["plot"] = str(plot_path)
     if args.json:
         print_json(report)
@@ -96,7 +127,7 @@ def run(args) -> int:
         drift = m["joint_drift_rad_per_cycle"]
         flag = "" if not m["over_limits"] else f"  OVER LIMITS: {m['limit_violations_by_kind']} steps"
         print(
-            f"{robot.name} {args.law} {args.trajectory}: RMS {m['rmse_m'] * 1e3:.4f} mm, "
+            f"{robot.name} {args.law} {trajectory}: RMS {m['rmse_m'] * 1e3:.4f} mm, "
             f"max {m['max_err_m'] * 1e3:.4f} mm, max |u| {m['max_abs_torque']:.1f} N m "
             f"({m['max_abs_torque_over_limit']:.2f} of its limit), drift "
             f"{'n/a' if drift is None else f'{drift:.2e}'} rad/cycle, {m['wall_s']:.1f} s wall{flag}"

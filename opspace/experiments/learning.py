@@ -34,13 +34,20 @@ from learning import consistency as cc
 from learning.babbling import CartesianBabbling, Exploring, ExploringRate, JointBabbling, TransposeRate
 from learning.laws import learned_law, rate_servo
 from learning.learner import LearnerConfig, kind_config, make_learner
-from learning.training import BABBLING, TRACKING, Handover, History, train
+from learning.laws import FALLBACKS
+from learning.training import BABBLING, TRACKING, Handover, History, Shifted, train
+from osc.region import Region, fit_named, random_curriculum, random_references
 from osc.controller import Controller
 from osc.metrics import get_metric
 from osc.references import default_reference
 from robots.errors import InvalidValueError, UnknownNameError
 
 KINDS = ("osc", "resolved_velocity")
+CURRICULA = ("region", "figure8")
+HELDOUT_TRAJECTORIES = 10
+HELDOUT_SEED = 2**31 - 1
+"""Seed of the held-out trajectories: never a learner's (learners use their seed + 0, 1, 1000, 2000)."""
+REGION_MAP_STATES = 1000
 BABBLERS = {"joint": JointBabbling, "cartesian": CartesianBabbling}
 BABBLING_FIELDS = {f.name for cls in BABBLERS.values() for f in dataclasses.fields(cls)}
 SCHEDULE_DEFAULTS = {
@@ -77,6 +84,13 @@ class Spec:
             and the settings it needs) and compare (second learner and ablation).
         overrides: :class:`~learning.learner.LearnerConfig` fields on top of the robot's.
         sigma: exploration scale while tracking (None: the configuration's).
+        curriculum: what the online phase tracks: ``"region"`` (seeded random circles,
+            figure-eights and point-to-point moves inside the robot's training region, one after
+            another) or ``"figure8"`` (the robot's default reference, the preset).
+        heldout: random held-out trajectories of the region evaluated after training (besides
+            the named figure8, circle and point fitted into it); 0: none.
+        fallback: the learned law's fallback where unsupported in the held-out evaluation
+            (:data:`learning.laws.FALLBACKS`).
     """
 
     kind: str = "osc"
@@ -95,6 +109,9 @@ class Spec:
     consistency: bool = False
     overrides: dict = dataclasses.field(default_factory=dict)
     sigma: float | None = None
+    curriculum: str = "region"
+    heldout: int = HELDOUT_TRAJECTORIES
+    fallback: str = "nominal"
 
 
 @dataclasses.dataclass
@@ -124,6 +141,12 @@ def plan(robot, spec: Spec, urdf: dict | None = None) -> Plan:
     is not a registered one."""
     if spec.kind not in KINDS:
         raise UnknownNameError("learner kind", spec.kind, KINDS)
+    if spec.curriculum not in CURRICULA:
+        raise UnknownNameError("curriculum", spec.curriculum, CURRICULA)
+    if spec.fallback not in FALLBACKS:
+        raise UnknownNameError("fallback", spec.fallback, FALLBACKS)
+    if isinstance(spec.heldout, bool) or not isinstance(spec.heldout, int) or spec.heldout < 0:
+        raise InvalidValueError(f"heldout: expected an integer >= 0 trajectories, got {spec.heldout!r}")
     tables = robot.defaults.learner.get(spec.kind, {})
     schedule = {**SCHEDULE_DEFAULTS, **({"babbler": "rate", "babble_s": 20.0, "probe_s": 20.0} if spec.kind == "resolved_velocity" else {})}
     schedule.update(tables.get("schedule", {}))
@@ -285,8 +308,9 @@ def train_one(robot, p: Plan, label: str, seed: int, babbling, config: LearnerCo
     if learner.output == "torque":
         curve["rmse_track_m"].append(None)
     after = cc.evaluate(copy.deepcopy(learner), reference, sim.q, sim.v, 2, 1, payload=spec.payload, friction=spec.friction)
-    # 2. online learning, the learned law driving; the first chunk through the hand-over
-    done, first, change_row, plant_payload = p.babble_s, True, None, spec.payload
+    # 2. online learning, the learned law driving, on one continuous schedule played in chunks
+    schedule = tracking_schedule(robot, p, seed, robot.kinematics(sim.q, sim.v).x)
+    done, change_row, plant_payload = p.babble_s, None, spec.payload
     chunk_s = p.reference_period * max(1, round(p.schedule["probe_s"] / p.reference_period))
     total = p.babble_s + p.track_s
     law = learned_law(learner, explore=True, k=cc.RATE_GAIN, dt=sim.dt)
@@ -296,13 +320,11 @@ def train_one(robot, p: Plan, label: str, seed: int, babbling, config: LearnerCo
             q, v = sim.q, sim.v
             sim = robots.Simulation(robot, payload=plant_payload, friction=spec.friction)
             sim.reset(q, v)
-        ref = Handover(reference, p.hold_s, p.ramp_s) if first and (p.hold_s or p.ramp_s) else reference
-        length = p.hold_s + p.ramp_s + chunk_s if first and (p.hold_s or p.ramp_s) else chunk_s
-        length = min(length, total - done)
+        length = min(chunk_s, total - done)
+        ref = Shifted(schedule, done - p.babble_s)
         part = train(learner, sim, Controller(robot, law, ref, None), length, TRACKING, clip, progress=progress)
         hist.extend(part)
         done += length
-        first = False
         _probe(curve, learner, probe, done)
         if learner.output == "torque":
             e = np.asarray(part.err)
@@ -313,6 +335,39 @@ def train_one(robot, p: Plan, label: str, seed: int, babbling, config: LearnerCo
         rows = _recovery(err, change_row - int(np.sum(np.asarray(hist.phase) == BABBLING)), int(round(p.reference_period / 0.1)))
         recovery = None if rows is None else rows * 0.1
     return Run(label, learner, hist, curve, sim.q, sim.v, time.perf_counter() - t_wall, after, recovery, plant_payload)
+
+
+def tracking_schedule(robot, p: Plan, seed: int, x_start):
+    """The reference of the online phase: the robot's default reference (``curriculum="figure8"``)
+    or a seeded curriculum of random references inside its training region starting at
+    ``x_start`` [m] (``"region"``), behind the hand-over (a hold and a soft start) where the
+    robot's schedule asks for one."""
+    if p.spec.curriculum == "figure8":
+        lead = default_reference(robot)
+    else:
+        region = Region.of(robot)
+        # enough items to fill the phase (each lasts >= 1 s plus its joining move)
+        n = max(1, math.ceil(p.track_s / 2.0))
+        lead = random_curriculum(region, n, seed=seed + 2000, start=region_point(region, x_start))
+    return Handover(lead, p.hold_s, p.ramp_s) if (p.hold_s or p.ramp_s) else lead
+
+
+def region_point(region: Region, x) -> np.ndarray:
+    """``x`` [m] moved into ``region``'s box (the curriculum starts from inside it)."""
+    return np.clip(np.asarray(x, dtype=float), region.lo, region.hi)
+
+
+def heldout_references(robot, count: int) -> dict:
+    """The held-out set: ``count`` random trajectories of the robot's training region drawn with
+    :data:`HELDOUT_SEED` (never a training seed), plus the named figure8, circle and point fitted
+    into the region in the plane of the robot's default reference."""
+    region = Region.of(robot)
+    spec = robot.defaults.reference
+    plane = {} if spec.e1 is None else {"e1": spec.e1, "e2": spec.e2}
+    refs = {f"random{i}": r for i, r in enumerate(random_references(region, count, seed=HELDOUT_SEED))} if count else {}
+    for kind in ("figure8", "circle", "point"):
+        refs[kind] = fit_named(region, kind, spec.period, **plane)
+    return refs
 
 
 # -- the experiment ---------------------------------------------------------------------------------
@@ -343,9 +398,15 @@ def report(robot, p: Plan, runs: dict[str, Run]) -> dict:
     spec = p.spec
     reference = default_reference(robot)
     a = runs["A"]
-    q0, v0 = (a.q, a.v) if a.history.diverged_at is None else (robot.q_home.copy(), np.zeros(robot.nv))
+    home = (robot.q_home.copy(), np.zeros(robot.nv))
     warm = 1 if spec.cycles > 1 else 0
-    ev = cc.evaluate(a.learner, reference, q0, v0, spec.cycles, warm, payload=a.plant_payload, friction=spec.friction)
+    if spec.curriculum == "figure8":  # the preset ends on the reference: evaluate from there
+        q0, v0 = (a.q, a.v) if a.history.diverged_at is None else home
+        ev = cc.evaluate(a.learner, reference, q0, v0, spec.cycles, warm, payload=a.plant_payload, friction=spec.friction)
+    else:  # from home, through a minimum-jerk move onto the reference (its first cycle: warm-up)
+        path = cc.from_home(robot, reference, spec.cycles * reference.period)
+        ev = cc.evaluate(a.learner, path, *home, 1, 0, payload=a.plant_payload, friction=spec.friction,
+                         cycle_s=path.duration)  # fmt: skip
     r = {
         "robot": robot.name,
         "law": spec.kind,
@@ -368,6 +429,15 @@ def report(robot, p: Plan, runs: dict[str, Run]) -> dict:
     }
     if spec.payload_change:
         r.update(payload_change_kg=spec.payload_change, recovery_s=a.recovery_s)
+    region = Region.of(robot)
+    r["region"] = region_summary(region)
+    if spec.heldout or spec.curriculum == "region":
+        held = cc.heldout(a.learner, heldout_references(robot, spec.heldout), spec.fallback,
+                          payload=a.plant_payload, friction=spec.friction)  # fmt: skip
+        rmap = cc.region_map(a.learner, held.pop("_logs"), region, REGION_MAP_STATES, seed=HELDOUT_SEED)
+        r["heldout"] = held
+        r["region_map"] = {k: v for k, v in rmap.items() if not k.startswith("_")}
+        r["_region_map"] = rmap
     loops = ev["_loops"]
     shared = None
     if a.learner.output == "torque" and loops.analytic is not None:
@@ -405,6 +475,12 @@ def report(robot, p: Plan, runs: dict[str, Run]) -> dict:
     return r
 
 
+def region_summary(region: Region) -> dict:
+    """JSON-ready description of a training region."""
+    return {"center_m": region.center.tolist(), "size_m": region.size.tolist(), "speed_max_m_s": region.speed_max,
+            "accel_max_m_s2": region.accel_max}  # fmt: skip
+
+
 NOT_MEANINGFUL = "a learner has no model on the shared states (torque error ~100 %): not meaningful"
 
 
@@ -421,6 +497,9 @@ def run(robot, spec: Spec, n_jobs: int = 1, progress: bool = False, urdf: dict |
     p = plan(robot, spec, urdf)
     t0 = time.perf_counter()
     runs = train_all(robot, p, jobs(p), n_jobs, progress)
+    if spec.curriculum == "region":
+        for run_ in runs.values():
+            run_.learner.region = Region.of(robot)
     r = report(robot, p, runs)
     r["wall_s"] = time.perf_counter() - t0
     return r

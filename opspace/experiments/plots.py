@@ -63,6 +63,43 @@ def plot_learning(report: dict, path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
+    if "_region_map" in report:
+        plot_region_map(report, _sibling(path, "_region"))
+
+
+def _sibling(path, suffix: str):
+    from pathlib import Path
+
+    p = Path(path)
+    return p.with_name(p.stem + suffix + p.suffix)
+
+
+def plot_region_map(report: dict, path) -> None:
+    """The learned-vs-analytic error over the training region (task position, colour = relative
+    error, crosses: unsupported states) and the held-out trajectories' median errors, to ``path``."""
+    plt = _plt()
+    rmap, region = report["_region_map"], report["region"]
+    x, err, sup = rmap["_x"], rmap["_err"], rmap["_supported"]
+    i, j = plane_axes(x)
+    names = "xyz"
+    fig, ax = plt.subplots(1, 2, figsize=(12, 4.8))
+    sc = ax[0].scatter(x[sup, i], x[sup, j], c=np.log10(np.maximum(err[sup], 1e-4)), s=8, cmap="viridis", vmin=-3, vmax=0)
+    ax[0].scatter(x[~sup, i], x[~sup, j], c="r", marker="x", s=10, label="unsupported")
+    c, h = np.asarray(region["center_m"]), np.asarray(region["size_m"]) / 2
+    ax[0].add_patch(plt.Rectangle((c[i] - h[i], c[j] - h[j]), 2 * h[i], 2 * h[j], fill=False, ls="--", color="k"))
+    fig.colorbar(sc, ax=ax[0], label="log10 relative error of the learned command")
+    ax[0].set(xlabel=f"{names[i]} [m]", ylabel=f"{names[j]} [m]", aspect="equal",
+              title=f"region map: median {100 * rmap['median']:.1f} %, supported {100 * rmap['supported_fraction']:.0f} %")  # fmt: skip
+    ax[0].legend(fontsize=8)
+    rows = report["heldout"]["trajectories"]
+    key = "median_rel_velocity_err" if report["law"] == "resolved_velocity" else "median_rel_torque_err"
+    names_t = list(rows)
+    ax[1].bar(range(len(rows)), [100 * (rows[k].get(key) or np.nan) for k in names_t])
+    ax[1].set_xticks(range(len(rows)), names_t, rotation=60, fontsize=7)
+    ax[1].set(ylabel=f"{key} [%]", title="held-out trajectories")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
 
 
 def plot_tracking(result, path, title: str = "") -> None:

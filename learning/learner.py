@@ -61,6 +61,9 @@ OUTPUTS = ("torque", "velocity")
 FIELD_SPACES = ("q_qd", "q")
 EXPLORATIONS = ("shaped", "isotropic", "held")
 WEIGHTINGS = ("baseline", "literal", "projected", "velocity")
+MAX_QACC = 1e6
+"""Largest joint acceleration [rad/s^2] a relabelled sample may carry; beyond it ``observe``
+refuses the sample (1e6 rad/s^2 is a full turn in 3.5 ms from rest: no arm does that)."""
 
 
 # -- configuration ---------------------------------------------------------------------------------
@@ -272,7 +275,14 @@ class TaskAcceleration:
             raise InvalidValueError("observe() needs an act() or record() first")
         snap = pending.snap
         y = pending.y if applied is None else as_vector(applied, learner.n, "applied torque")
-        xdd = snap.J @ as_vector(qacc, learner.n, "qacc") + snap.Jdot_v
+        qacc = as_vector(qacc, learner.n, "qacc")  # NaN or inf: NonFiniteError, nothing stored
+        peak = float(np.max(np.abs(qacc)))
+        if peak > MAX_QACC:
+            raise InvalidValueError(
+                f"qacc: expected a measured joint acceleration below {MAX_QACC:g} rad/s^2, got {peak:.3g}: "
+                "not a physical sample (a diverged simulation?); nothing was stored"
+            )
+        xdd = snap.J @ qacc + snap.Jdot_v
         return Sample(snap, pending.local, learner.inputs.context(xdd, snap), y, pending)
 
 

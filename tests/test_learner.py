@@ -16,7 +16,7 @@ from learning.training import BABBLING, Handover, SoftStart, train
 from osc import Controller, PointwiseOptimal, default_reference, pointwise_optimal
 from osc.evaluation import track
 from osc.velocity import resolved_velocity
-from robots.errors import InvalidValueError, ModelFileError, UnknownNameError
+from robots.errors import InvalidValueError, ModelFileError, NonFiniteError, UnknownNameError
 
 PLANAR3, PANDA = robots.load("planar3"), robots.load("panda")
 
@@ -308,3 +308,16 @@ def test_save_load_round_trip_and_bad_files(planar_khatib, tmp_path):
             load(crafted, PLANAR3)
     with pytest.raises(ModelFileError, match="trained on"):
         load(path, PANDA)
+
+
+@pytest.mark.parametrize("qacc", [np.array([np.nan, 0.0, 0.0]), np.array([1e300, 0.0, 0.0]), np.array([np.inf, 0, 0])])
+def test_the_learner_refuses_non_finite_or_absurd_observations_and_stores_nothing(qacc):
+    learner = make_learner(PLANAR3, seed=0)
+    snap = PLANAR3.kinematics(PLANAR3.q_home)
+    learner.act(snap, np.zeros(2))
+    before = learner.fields.state()
+    with pytest.raises((NonFiniteError, InvalidValueError)):
+        learner.observe(qacc)
+    after = learner.fields.state()
+    assert all(np.array_equal(before[k], after[k]) for k in before) and learner.samples == 0
+    assert np.all(np.isfinite(learner.predict(snap, np.zeros(2))))

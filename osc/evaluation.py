@@ -95,6 +95,10 @@ def track(
     task = default_task(robot) if task is None else get_task(task)
     if sim is None:
         sim = Simulation(robot)
+    if cycles * period < 2 * sim.dt:
+        raise InvalidValueError(
+            f"cycles: {cycles} periods of {period} s is {cycles * period:.3g} s, fewer than two steps of {sim.dt} s"
+        )
     if hasattr(controller, "reset"):
         controller.reset()
 

@@ -195,11 +195,12 @@ def rollout(
     sim: Simulation,
     controller: Callable[[float, np.ndarray, np.ndarray], np.ndarray],
     duration: float,
-    progress: bool = False,
+    progress: Callable[[float], None] | None = None,
 ) -> Log:
     """Run ``u = controller(t, q, v)`` on ``sim`` for ``duration`` [s] from its current state.
 
-    Returns a :class:`Log` of every step. ``progress`` shows a tqdm bar in simulated seconds.
+    Returns a :class:`Log` of every step. ``progress(dt_sim)`` is called every 100 steps with
+    the simulated seconds done since the last call (a progress bar's ``update``, say).
     """
     if not np.isfinite(duration) or duration <= 0:
         raise InvalidValueError(f"duration: expected a finite value > 0 s, got {duration}")
@@ -208,19 +209,12 @@ def rollout(
     t = np.empty(steps)
     q, v, qacc, u = (np.empty((steps, n)) for _ in range(4))
     x = np.empty((steps, robot.m))
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=round(duration, 3), unit="sim s", leave=False)
     for k in range(steps):
         t[k], q[k], v[k] = sim.time, sim.q, sim.v
         x[k] = robot.forward(q[k])[list(robot.task_rows)] if max(robot.task_rows) < 3 else robot.kinematics(q[k]).x
         u[k] = controller(t[k], q[k].copy(), v[k].copy())
         sim.step(u[k])
         qacc[k] = sim.qacc
-        if bar is not None and k % 100 == 99:
-            bar.update(100 * sim.dt)
-    if bar is not None:
-        bar.close()
+        if progress is not None and k % 100 == 99:
+            progress(100 * sim.dt)
     return Log(t=t, q=q, v=v, qacc=qacc, u=u, x=x)

@@ -57,8 +57,9 @@ BACKENDS = ("auto", "process", "ray")
 NOT_SWEEPABLE = ("sweep",)
 SEED_BITS = 31  # seeds stay valid for any consumer (numpy, MuJoCo, seed + 1 in a signed int)
 
-# a figure whose name matches is better when higher; every other figure is better when lower
-HIGHER_IS_BETTER = re.compile(r"return|reward|realtime|success|min_sigma|time_to_divergence")
+# a figure whose name matches is better when higher (returns, speeds, times until divergence);
+# every other figure (errors, costs, counts of failures) is better when lower
+HIGHER_IS_BETTER = re.compile(r"return|reward|realtime|success|min_sigma|time_to_divergence|diverged_(during|at)")
 
 
 class SweepError(OpspaceError, ValueError):

@@ -259,6 +259,7 @@ def test_summarise_matches_the_t_interval():
     assert s["ci95"] == pytest.approx([3 - half, 3 + half], rel=1e-12)
     assert s["worst"] == 5.0 and s["values"][2] is None, "an error figure is worst when largest"
     assert sweep.summarise([1.0, 2.0, 3.0], "final_return")["worst"] == 1.0, "a return is worst when smallest"
+    assert sweep.summarise([7.0, None, 3.5], "diverged_during_training_s")["worst"] == 3.5, "earliest divergence"
     same = sweep.summarise([0.3, 0.3, 0.3], "x")
     assert same["std"] == 0.0 and same["ci95"] == [0.3, 0.3]
     one = sweep.summarise([2.0], "x")

@@ -1,5 +1,5 @@
 r"""QP operational-space control with torque, joint-position and joint-velocity limits
-(algorithms.md section 2.6, check 8).
+(the point-wise optimal law of Peters et al. 2008 as a QP with the limits inside).
 
 The point-wise optimal problem of :mod:`osc.laws` with the limits inside it:
 

@@ -2,7 +2,7 @@ r"""Tasks: what the controller tracks, as coordinates, an error, a Jacobian and 
 
 A task reads everything from a :class:`robots.Snapshot` (one Pinocchio pass; nothing is
 recomputed) and hands the laws the pair ``(A, Adot_v)`` of the acceleration constraint
-``A qdd = xdd_ref - Adot_v`` (algorithms.md section 1). All quantities of the task point are
+``A qdd = xdd_ref - Adot_v`` (Peters et al. 2008). All quantities of the task point are
 LOCAL_WORLD_ALIGNED: origin at the task point, axes of the world, 6-D ones stacked
 ``[linear; angular]``.
 
@@ -14,7 +14,7 @@ task                m     coordinates
 ``Pose``            6     position [m] and orientation; error ``[p_d - p; log(R_d R^T)]``
 ==================  ====  ==============================================================
 
-Orientation error (DESIGN.md conventions; algorithms.md section 2.5):
+Orientation error (world axes; Siciliano et al. 2009, the angle-axis error):
 
 .. math::
 
@@ -35,11 +35,11 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from robots.checks import as_vector
+from robots.checks import as_array
 from robots.errors import InvalidValueError, UnknownNameError
 
 from .laws import EPS_SIGMA
-from .references import DEFAULT_GAINS, Gains, Target, reference_acceleration
+from .references import DEFAULT_GAINS, Gains, Target, checked_target, reference_acceleration
 
 
 class Task:
@@ -96,11 +96,15 @@ class Task:
         return self.jacobian(snap) @ snap.v
 
     def reference_acceleration(self, snap, target: Target, gains: Gains = DEFAULT_GAINS) -> np.ndarray:
-        """``xdd_ref = xdd_d + kd (xd_d - A v) + kp error(x_d)`` [m/s^2, rad/s^2], shape (m,)."""
+        """``xdd_ref = xdd_d + kd (xd_d - A v) + kp error(x_d)`` [m/s^2, rad/s^2], shape (m,).
+
+        Raises :class:`~robots.errors.ShapeError` when the target's fields are not of shape
+        (m,) (a 1-D target on a 2-D task is refused, not broadcast).
+        """
         if self.from_snapshot:
             return reference_acceleration(target, snap.x, snap.J @ snap.v, gains)
-        m = self.dim
-        x_d = as_vector(target.x, m, "target.x")
+        target = checked_target(target, self.dim)  # a target of another dimension is refused, never broadcast
+        x_d = target.x
         # reference_acceleration adds kp (x_d - x); pass x = x_d - error so it adds kp * error
         return reference_acceleration(target, x_d - self.error(snap, x_d), self.velocity(snap), gains)
 
@@ -168,9 +172,15 @@ class PoseTarget:
     """
 
     def __init__(self, position, R_d) -> None:
-        R_d = np.asarray(R_d, dtype=float)
-        if R_d.shape != (3, 3) or not np.allclose(R_d @ R_d.T, np.eye(3), atol=1e-9) or np.linalg.det(R_d) <= 0:
-            raise InvalidValueError(f"R_d: expected a 3 x 3 rotation matrix, got shape {R_d.shape}")
+        if not callable(getattr(position, "at", None)):
+            raise InvalidValueError(f"position: expected a Reference with at(t) -> Target, got {position!r}")
+        R_d = as_array(R_d, (3, 3), "R_d")
+        orth = float(np.abs(R_d @ R_d.T - np.eye(3)).max())
+        if orth > 1e-9 or np.linalg.det(R_d) <= 0:
+            raise InvalidValueError(
+                f"R_d: expected a rotation matrix (R R^T = I to 1e-9, det 1), got |R R^T - I| = {orth:.3g}, "
+                f"det {np.linalg.det(R_d):.3g}"
+            )
         self.position, self.R_d = position, R_d.copy()
         self._r_d = pin.log3(self.R_d)
         self.period = getattr(position, "period", float("inf"))

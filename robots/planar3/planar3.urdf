@@ -1,6 +1,6 @@
 <?xml version="1.0"?>
 <!-- opspace planar3: three revolute joints about z, moving in the vertical x-y plane
-     (gravity along -y, set by robots.registry). Parameters of algorithms.md section 5.2:
+     (gravity along -y, set by robot.toml). Parameters:
      links of 1 m and 1 kg, centre of mass at mid-link, Izz = m l^2 / 12. See README.md. -->
 <robot name="planar3">
   <link name="base"/>

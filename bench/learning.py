@@ -5,7 +5,8 @@ run so that the ratios hold across machines.
 For each robot (``planar3``, ``panda``) and learner kind -- ``learn_osc`` (torque learner,
 Khatib metric, the robot's tuned :func:`learning.learner.kind_config`) and ``learn_rv``
 (resolved-velocity learner) -- a learner is first trained on the robot's own schedule
-(:func:`opspace.experiments.learning.train_one`, shortened) so that its fields exist; then:
+(:func:`opspace.experiments.learning.train_one`, shortened) so that its fields exist; then, from
+a state on the reference (the analytic loop's after two periods, at phase 0):
 
 * ``learner_step_us`` -- one learning step as it runs in the loop: the learned law with
   exploration (active fields, blend, exploration draw; for ``learn_rv`` inside the rate servo)
@@ -19,6 +20,10 @@ Khatib metric, the robot's tuned :func:`learning.learner.kind_config`) and ``lea
   reference, learner); ``analytic_loop_realtime_x`` -- the same loop with the analytic law of the
   same kind and no learner, from the same state; ``learn_loop_over_analytic_loop`` the ratio of
   their wall times;
+* ``learn_loop_diverged`` (the learned loop stopped early on a task error above the training's
+  divergence threshold or a simulation error; its figures are then per simulated second of the
+  part that ran), ``learn_loop_max_err_m``,
+  ``trained_diverged_s`` (the training run's divergence time, None: none);
 * ``n_receptive_fields``, ``active_fields`` (blended at the timed state), ``sim_step_us`` and
   ``kinematics_us`` (references, :func:`bench.reference_us`).
 
@@ -34,7 +39,7 @@ import time
 
 import robots
 from learning.laws import learned_law
-from learning.training import TRACKING, train
+from learning.training import DIVERGED_ERR_M, TRACKING, train
 from opspace.experiments.learning import Spec, plan, train_one
 from osc.catalog import make_law
 from osc.controller import Controller
@@ -62,8 +67,8 @@ def _analytic_loop(robot, sim, controller, seconds: float) -> float:
 def bench_kind(robot_name: str, kind: str, quick: bool = False) -> dict:
     robot = robots.load(robot_name)
     reference = default_reference(robot)
-    # the robot's schedule, its tracking cut to the hand-over and whole periods: the run ends at
-    # reference phase 0, where the timed loops below pick up the reference from its start
+    # the robot's schedule, its online phase cut to the hand-over and a few periods: the timings
+    # need fields and statistics like a learner's, not a finished learner
     first = plan(robot, Spec(kind=kind, second=False, ablation=False))
     babble_s = min(first.babble_s, 20.0) if quick else first.babble_s
     track_s = first.hold_s + first.ramp_s + first.reference_period * (1 if quick else 3)
@@ -75,26 +80,33 @@ def bench_kind(robot_name: str, kind: str, quick: bool = False) -> dict:
     law = learned_law(learner, explore=True, dt=dt)
     analytic = make_law("resolved_velocity" if kind == "resolved_velocity" else "khatib", robot)
     khatib = make_law("khatib", robot)
-    # the loops, alternately, each from the trained state over the same simulation settings
+    # the timed loops start on the reference: the analytic Khatib loop run for two whole
+    # periods from home ends at its phase 0 (training itself ends wherever its curriculum was)
+    lead_in = robots.Simulation(robot)
+    _analytic_loop(robot, lead_in, Controller(robot, khatib, reference), 2 * reference.period)
+    q0, v0 = lead_in.q, lead_in.v
+    # the loops, alternately, each from that state over the same simulation settings
     loop_s = 2.0 if quick else 4.0
-    learn_wall, analytic_wall, learned_sim = [], [], []
+    learn_wall, analytic_wall, learned_sim, worst_err = [], [], [], 0.0
     for _ in range(2 if quick else 3):
         sim = robots.Simulation(robot)
-        sim.reset(run.q, run.v)
+        sim.reset(q0, v0)
         trial = copy.deepcopy(learner)  # each round learns from the same state
         t0 = time.perf_counter()
-        hist = train(
-            trial, sim, Controller(robot, learned_law(trial, explore=True, dt=dt), reference, None), loop_s, TRACKING
-        )
+        # a diverging learner stops the loop (its cost is then timed per simulated second of
+        # what ran; the flag below says so)
+        behaviour = Controller(robot, learned_law(trial, explore=True, dt=dt), reference, None)
+        hist = train(trial, sim, behaviour, loop_s, TRACKING)
         learn_wall.append(time.perf_counter() - t0)
         learned_sim.append(max(hist.diverged_at, dt) if hist.diverged_at is not None else loop_s)
+        worst_err = max(worst_err, max(hist.err, default=0.0))
         sim = robots.Simulation(robot)
-        sim.reset(run.q, run.v)
+        sim.reset(q0, v0)
         analytic_wall.append(_analytic_loop(robot, sim, Controller(robot, analytic, reference), loop_s))
     lw, aw = statistics.median(learn_wall), statistics.median(analytic_wall)
     # per-step costs last: repeating one sample thousands of times corrupts the model
     sim = robots.Simulation(robot)
-    sim.reset(run.q, run.v)
+    sim.reset(q0, v0)
     ctrl = Controller(robot, law, reference, None)
     snap = robot.kinematics(sim.q, sim.v)
     target = reference.at(0.0)
@@ -121,7 +133,9 @@ def bench_kind(robot_name: str, kind: str, quick: bool = False) -> dict:
     out["learn_loop_realtime_x"] = statistics.median(learned_sim) / lw
     out["analytic_loop_realtime_x"] = loop_s / aw
     out["learn_loop_over_analytic_loop"] = (lw / statistics.median(learned_sim)) / (aw / loop_s)
-    out["learn_loop_diverged"] = any(s < loop_s for s in learned_sim)  # then the loop figures are partial
+    # a simulation error cut the loop short, or the task error passed the training's threshold
+    out["learn_loop_diverged"] = any(s < loop_s for s in learned_sim) or worst_err > DIVERGED_ERR_M
+    out["learn_loop_max_err_m"] = worst_err
     out["trained_diverged_s"] = run.history.diverged_at
     out["n_receptive_fields"] = learner.fields.n_fields_
     out["active_fields"] = len(learner.fields.locate(learner.inputs.z(snap), allocate=False).idx)

@@ -44,8 +44,8 @@ import numpy as np
 from scipy.linalg.lapack import dposv as _posv
 from scipy.linalg.lapack import dsyev as _syev
 
-from robots.checks import as_vector
-from robots.errors import NonFiniteError
+from robots.checks import as_array, as_float, as_real, as_vector, finite, real_view
+from robots.errors import InvalidValueError, NonFiniteError, ShapeError
 
 from .metrics import Metric, get_metric
 
@@ -53,6 +53,12 @@ EPS_SIGMA = 0.02
 """The torque laws damp when ``sigma_min(B) < EPS_SIGMA * sigma_max(B)`` (a ratio, [-])."""
 LAMBDA_MAX = 0.1
 """Largest damping ``lambda`` of the torque laws, relative to ``sigma_max(B)`` [-]."""
+KHATIB_RCOND = 1e-12
+""":func:`khatib_classical` refuses a state where ``eig_min / eig_max`` of ``Lambda^{-1} = J M^{-1}
+J^T`` is below this [-] (a condition number above 1e12, some 4500 round-offs: the inverse
+there is dominated by round-off and returns finite garbage)."""
+_F64 = np.dtype(np.float64)
+_INF = math.inf
 
 
 class Command(NamedTuple):
@@ -86,10 +92,42 @@ def _raise_non_finite(u: np.ndarray, **inputs) -> None:
     """Raise the NonFiniteError of the first non-finite input (named), if ``u`` is not finite."""
     if np.all(np.isfinite(u)):  # u @ u overflowed for a finite (huge) u
         return
-    for name, (x, n) in inputs.items():
+    for name, x in inputs.items():
         if x is not None:
-            as_vector(x, n, name)  # raises NonFiniteError naming the input
+            finite(as_real(x, name), name)  # raises NonFiniteError naming the input
     raise NonFiniteError(f"non-finite torque {u}: the snapshot holds NaN or inf")
+
+
+def task_pair(snap, A=None, Adot_v=None) -> tuple[np.ndarray, np.ndarray]:
+    """``(A, Adot_v)``: the snapshot's ``J`` and ``Jdot_v`` where None, else checked (one cheap
+    test each when they are float64 arrays: ``A`` of shape (m, n) with m >= 1, ``Adot_v`` (m,)).
+
+    Raises :class:`~robots.errors.ShapeError` for other shapes or dtypes.
+    """
+    n = len(snap.q)
+    if A is None:
+        A = snap.J
+    elif not (type(A) is np.ndarray and A.ndim == 2 and A.dtype is _F64 and A.shape[1] == n and A.shape[0]):
+        A = as_array(A, (None, n), "A")
+        if not A.shape[0]:
+            raise ShapeError(f"A: expected shape (m, {n}) with m >= 1, got {A.shape}")
+    if Adot_v is None:
+        Adot_v = snap.Jdot_v
+    if not (type(Adot_v) is np.ndarray and Adot_v.shape == (A.shape[0],) and Adot_v.dtype is _F64):
+        Adot_v = as_vector(Adot_v, A.shape[0], "Adot_v")
+    return A, Adot_v
+
+
+def _check_damping(eps, lambda_max) -> None:
+    """Raise unless ``0 <= eps, lambda_max < inf`` (two comparisons on the 1 kHz path)."""
+    try:
+        if 0.0 <= eps < _INF and 0.0 <= lambda_max < _INF:
+            return
+    except TypeError:
+        pass
+    as_float(eps, "eps", low=0.0)
+    as_float(lambda_max, "lambda_max", low=0.0)
+    raise InvalidValueError(f"eps, lambda_max: expected finite values >= 0, got {eps!r}, {lambda_max!r}")
 
 
 def task_terms(snap, xdd_ref, A=None, Adot_v=None):
@@ -97,8 +135,7 @@ def task_terms(snap, xdd_ref, A=None, Adot_v=None):
 
     Returns ``A~ = A M^{-1}`` (m, n) and ``b~ = xdd_ref - Adot_v + A M^{-1} h`` (m,).
     """
-    A = snap.J if A is None else A
-    Adot_v = snap.Jdot_v if Adot_v is None else Adot_v
+    A, Adot_v = task_pair(snap, A, Adot_v)
     xdd_ref = as_vector(xdd_ref, A.shape[0], "xdd_ref")
     At = A @ snap.Minv
     return At, xdd_ref - Adot_v + At @ snap.h
@@ -201,26 +238,34 @@ def pointwise_optimal(
         unless damped near a singularity (then ``residual`` > 0).
 
     Raises:
-        ShapeError, NonFiniteError: for a bad ``xdd_ref`` or ``u1`` (named in the message).
+        ShapeError, NonFiniteError: for a bad ``xdd_ref``, ``u1``, ``A`` or ``Adot_v`` (named in
+            the message; complex and other non-real input included).
+        InvalidValueError: a negative or non-finite ``eps`` or ``lambda_max``.
     """
-    if A is None:
-        A = snap.J
-    if Adot_v is None:
-        Adot_v = snap.Jdot_v
+    A, Adot_v = task_pair(snap, A, Adot_v)
     m, n = A.shape
-    xdd = xdd_ref if type(xdd_ref) is np.ndarray and xdd_ref.shape == (m,) else as_vector(xdd_ref, m, "xdd_ref")
+    _check_damping(eps, lambda_max)
+    # one cheap test on the fast path: float64 of the right shape (complex, int, lists go through as_vector)
+    if type(xdd_ref) is np.ndarray and xdd_ref.shape == (m,) and xdd_ref.dtype is _F64:
+        xdd = xdd_ref
+    else:
+        xdd = as_vector(xdd_ref, m, "xdd_ref")
     met = metric if isinstance(metric, Metric) else get_metric(metric)
     At = A @ snap.Minv
     if u1 is None:
         d = (xdd - Adot_v) + At @ snap.h
     else:
-        if type(u1) is not np.ndarray or u1.shape != (n,):
+        if type(u1) is not np.ndarray or u1.shape != (n,) or u1.dtype is not _F64:
             u1 = as_vector(u1, n, "u1")
         d = (xdd - Adot_v) + At @ (snap.h - u1)  # b~ - A~ u1 in one product
-    cmd = _solve(At, d, met.inv_times_task(snap, A, At), u1, At, eps, lambda_max, None, True)
+    try:
+        cmd = _solve(At, d, met.inv_times_task(snap, A, At), u1, At, eps, lambda_max, None, True)
+    except np.linalg.LinAlgError:  # only a non-finite input makes the minimum-norm fallback fail
+        _raise_non_finite(np.array([math.nan]), xdd_ref=xdd_ref, u1=u1, A=A, Adot_v=Adot_v)
+        raise
     u = cmd.u
     if not math.isfinite(u @ u):  # NaN/inf in any input flows into u: one check, not one per input
-        _raise_non_finite(u, xdd_ref=(xdd_ref, m), u1=(u1, n))
+        _raise_non_finite(u, xdd_ref=xdd_ref, u1=u1, A=A, Adot_v=Adot_v)
     return cmd
 
 
@@ -234,17 +279,32 @@ def khatib_classical(snap, xdd_ref, tau0=None, A=None, Adot_v=None) -> np.ndarra
         \mu = \bar J^T C\dot q - \Lambda \dot J \dot q,\ p = \bar J^T g
 
     Written independently of :func:`pointwise_optimal` (no shared code) so that their
-    equality for N = M^{-1} is a test, not an assumption. Undamped.
+    equality for N = M^{-1} is a test, not an assumption. Undamped, so it is refused where
+    ``Lambda^{-1}`` is singular to round-off (:data:`KHATIB_RCOND`);
+    :func:`pointwise_optimal` with ``metric="khatib"`` is the same law with damping there.
 
     Returns:
         joint torques [N m], shape (n,).
+
+    Raises:
+        InvalidValueError: a singular task at ``snap`` (eigenvalue ratio of ``Lambda^{-1}``
+            below :data:`KHATIB_RCOND`).
+        ShapeError, NonFiniteError: a bad ``xdd_ref``, ``tau0``, ``A`` or ``Adot_v``.
     """
-    J = snap.J if A is None else A
-    Jdot_v = snap.Jdot_v if Adot_v is None else Adot_v
+    J, Jdot_v = task_pair(snap, A, Adot_v)
     n = len(snap.q)
     tau0 = np.zeros(n) if tau0 is None else as_vector(tau0, n, "tau0")
     xdd = as_vector(xdd_ref, J.shape[0], "xdd_ref")
-    Lam = np.linalg.inv(J @ snap.Minv @ J.T)
+    Lam_inv = J @ snap.Minv @ J.T
+    finite(Lam_inv, "J M^-1 J^T (A holds NaN or inf)")
+    evals = _syev(Lam_inv, 0)[0]
+    if not evals[0] > KHATIB_RCOND * evals[-1]:
+        raise InvalidValueError(
+            f"khatib_classical: singular task at q = {np.round(snap.q, 4).tolist()}: eigenvalue ratio of "
+            f"Lambda^-1 = J M^-1 J^T is {evals[0] / evals[-1]:.3g}, expected > {KHATIB_RCOND:g}; "
+            f"pointwise_optimal(snap, xdd_ref, 'khatib') damps there"
+        )
+    Lam = np.linalg.inv(Lam_inv)
     Jbar = snap.Minv @ J.T @ Lam
     Cv = snap.h - snap.g
     mu = Jbar.T @ Cv - Lam @ Jdot_v
@@ -272,8 +332,18 @@ def null_space_cost(e, A, N, W) -> float:
         N: metric, shape (n, n).
         W: ``N^{-1} A^T``, shape (n, m).
     """
+    if type(A) is not np.ndarray or A.ndim != 2 or A.dtype is not _F64:
+        A = as_array(A, (None, None), "A")
+    m, n = A.shape
+    e, N, W = real_view(e, (n,), "e"), real_view(N, (n, n), "N"), real_view(W, (n, m), "W")
     r = A @ e
-    return float(e @ N @ e) - float(r @ np.linalg.solve(A @ W, r))
+    try:
+        c = float(e @ N @ e) - float(r @ np.linalg.solve(A @ W, r))
+    except np.linalg.LinAlgError as exc:
+        raise InvalidValueError(f"null_space_cost: A W = A N^-1 A^T is singular (A of shape {A.shape})") from exc
+    if not math.isfinite(c):
+        _raise_non_finite(np.array([c]), e=e, A=A, N=N, W=W)
+    return c
 
 
 class PointwiseOptimal:
@@ -287,7 +357,7 @@ class PointwiseOptimal:
 
     def __init__(self, metric="khatib", lambda_max: float = LAMBDA_MAX) -> None:
         self.metric = get_metric(metric)
-        self.lambda_max = float(lambda_max)
+        self.lambda_max = as_float(lambda_max, "lambda_max", low=0.0)
 
     def __call__(self, snap, task, xdd_ref, u1=None, target=None) -> Command:
         """:class:`Command` at ``snap`` for ``task`` (None: the snapshot's default task)."""

@@ -23,7 +23,7 @@ from collections.abc import Callable
 import numpy as np
 import scipy.linalg
 
-from robots.checks import as_array
+from robots.checks import as_array, as_real
 from robots.errors import InvalidValueError, UnknownNameError
 
 
@@ -36,15 +36,21 @@ class Metric:
 
     def matrix(self, snap) -> np.ndarray:
         """N at ``snap``, shape (n, n)."""
-        raise NotImplementedError
+        raise self._missing("matrix")
 
     def inv_times(self, snap, X: np.ndarray) -> np.ndarray:
         """``N^{-1} X`` for X of shape (n,) or (n, k)."""
-        raise NotImplementedError
+        raise self._missing("inv_times")
 
     def inv_factor(self, snap) -> np.ndarray:
         """A factor L with ``L L^T = N^{-1}``, shape (n, n)."""
-        raise NotImplementedError
+        raise self._missing("inv_factor")
+
+    def _missing(self, method: str) -> InvalidValueError:
+        return InvalidValueError(
+            f"{type(self).__name__}.{method} is not implemented: a Metric subclass implements matrix, inv_times "
+            f"and inv_factor (or pass a name of METRICS, an SPD matrix or a callable snap -> N)"
+        )
 
     def inv_times_task(self, snap, A: np.ndarray, At: np.ndarray) -> np.ndarray:
         """``N^{-1} A~^T`` with ``A~ = A M^{-1}`` given, shape (n, m). Subclasses whose N
@@ -118,6 +124,9 @@ class Custom(Metric):
 
     def _chol(self, snap):
         if self._const is not None:
+            if len(self._const) != len(snap.q):  # one integer compare per step
+                n = len(snap.q)
+                raise InvalidValueError(f"metric N: expected shape ({n}, {n}) for this robot, got {self._const.shape}")
             if self._cache_key is None:
                 self._cache_key = scipy.linalg.cho_factor(self._const, lower=True)
             return self._const, self._cache_key
@@ -138,7 +147,7 @@ class Custom(Metric):
 
 
 def _spd(N, n) -> np.ndarray:
-    N = np.asarray(N, dtype=float)
+    N = as_real(N, "metric N")
     if N.ndim != 2 or N.shape[0] != N.shape[1] or (n is not None and N.shape[0] != n):
         want = f"({n}, {n})" if n is not None else "(n, n)"
         raise InvalidValueError(f"metric N: expected a square matrix of shape {want}, got {N.shape}")
@@ -160,7 +169,15 @@ def get_metric(metric) -> Metric:
     """A :class:`Metric` from a name (``"khatib"``, ``"resolved_acceleration"``,
     ``"min_torque"``), an SPD matrix, a callable ``snapshot -> matrix``, or a Metric."""
     if isinstance(metric, Metric):
+        missing = [f for f in ("matrix", "inv_times", "inv_factor") if getattr(type(metric), f) is getattr(Metric, f)]
+        if missing:
+            raise InvalidValueError(f"metric {metric!r}: a Metric subclass must implement {', '.join(missing)}")
         return metric
+    if isinstance(metric, type):
+        raise InvalidValueError(
+            f"metric: expected a name, a matrix, a callable snap -> N or a Metric instance, "
+            f"got the class {metric.__name__}"
+        )
     if isinstance(metric, str):
         shared = _SHARED.get(metric)
         if shared is None:

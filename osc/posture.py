@@ -10,15 +10,21 @@ from __future__ import annotations
 
 import numpy as np
 
-from robots.checks import as_vector
+from robots.checks import as_array, broadcast_vector, nonnegative
+from robots.errors import ShapeError
 
 
 class _Posture:
+    """Args: ``q_rest`` [rad], shape (n,); ``kp``, ``kd``: scalars or shape (n,), finite and
+    >= 0 (a negative gain pushes the arm away from ``q_rest``), checked once here."""
+
     def __init__(self, q_rest, kp=25.0, kd=10.0) -> None:
-        self.q_rest = as_vector(q_rest, len(np.atleast_1d(q_rest)), "q_rest")
+        self.q_rest = as_array(q_rest, (None,), "q_rest")
         n = len(self.q_rest)
-        self.kp = as_vector(np.broadcast_to(np.asarray(kp, float), (n,)), n, "kp")
-        self.kd = as_vector(np.broadcast_to(np.asarray(kd, float), (n,)), n, "kd")
+        if n == 0:
+            raise ShapeError("q_rest: expected shape (n,) with n >= 1, got (0,)")
+        self.kp = nonnegative(broadcast_vector(kp, n, "posture kp"), "posture kp")
+        self.kd = nonnegative(broadcast_vector(kd, n, "posture kd"), "posture kd")
 
     def acceleration(self, q, v) -> np.ndarray:
         """``qdd0 = -kp (q - q_rest) - kd v`` [rad/s^2]."""

@@ -15,8 +15,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from robots.checks import as_vector
-from robots.errors import InvalidValueError, UnknownNameError
+from robots.checks import as_array, as_float, as_vector
+from robots.errors import InvalidValueError, ShapeError, UnknownNameError
+
+_F64 = np.dtype(np.float64)
 
 
 class Target(NamedTuple):
@@ -27,17 +29,27 @@ class Target(NamedTuple):
     xdd: np.ndarray
 
 
-class Gains(NamedTuple):
-    """Task PD gains: ``kp`` [1/s^2], ``kd`` [1/s]."""
-
+class _GainFields(NamedTuple):
     kp: float
     kd: float
+
+
+class Gains(_GainFields):
+    """Task PD gains: ``kp`` [1/s^2], ``kd`` [1/s], finite and >= 0 (checked here, once, so the
+    control step reads them unchecked; a negative gain would make the task error grow)."""
+
+    __slots__ = ()
+
+    def __new__(cls, kp: float, kd: float) -> Gains:
+        return super().__new__(
+            cls, as_float(kp, "gains kp", low=0.0, unit=" [1/s^2]"), as_float(kd, "gains kd", low=0.0, unit=" [1/s]")
+        )
 
     @classmethod
     def from_natural(cls, omega_n: float, zeta: float = 1.0) -> Gains:
         """``kp = omega_n^2``, ``kd = 2 zeta omega_n`` from ``omega_n`` [rad/s] and ``zeta`` [-]."""
-        if not (np.isfinite(omega_n) and omega_n > 0 and np.isfinite(zeta) and zeta >= 0):
-            raise InvalidValueError(f"gains: expected omega_n > 0 rad/s and zeta >= 0, got {omega_n}, {zeta}")
+        omega_n = as_float(omega_n, "omega_n", low=0.0, low_open=True, unit=" [rad/s]")
+        zeta = as_float(zeta, "zeta", low=0.0)
         return cls(omega_n**2, 2.0 * zeta * omega_n)
 
 
@@ -45,9 +57,55 @@ DEFAULT_GAINS = Gains(100.0, 20.0)
 """omega_n = 10 rad/s, zeta = 1 (each robot's own are in ``robot.defaults.gains``)."""
 
 
+def _is_vector(a, m: int) -> bool:
+    return type(a) is np.ndarray and a.shape == (m,) and a.dtype is _F64
+
+
+def checked_target(target, m: int) -> Target:
+    """``target`` if its three fields are float64 vectors of shape (m,) (one cheap test per
+    field: this runs every control step), else a new :class:`Target` of validated copies.
+
+    Raises :class:`~robots.errors.ShapeError` for another dimension (a 1-D target is never
+    broadcast onto a 2-D task) and :class:`~robots.errors.NonFiniteError` for NaN or inf in
+    a target that is not already float64.
+    """
+    try:
+        x, xd, xdd = target
+    except (TypeError, ValueError) as exc:
+        raise ShapeError(f"target: expected a Target(x, xd, xdd), got {type(target).__name__}") from exc
+    if _is_vector(x, m) and _is_vector(xd, m) and _is_vector(xdd, m):
+        return target
+    return Target(as_vector(x, m, "target.x"), as_vector(xd, m, "target.xd"), as_vector(xdd, m, "target.xdd"))
+
+
 def reference_acceleration(target: Target, x, xd, gains: Gains = DEFAULT_GAINS) -> np.ndarray:
-    """``xdd_ref = xdd_d + kd (xd_d - xd) + kp (x_d - x)`` [m/s^2], shape (m,)."""
-    return target.xdd + gains.kd * (target.xd - xd) + gains.kp * (target.x - x)
+    """``xdd_ref = xdd_d + kd (xd_d - xd) + kp (x_d - x)`` [m/s^2], shape (m,).
+
+    Args:
+        target: the reference's :class:`Target` at this instant, fields of shape (m,).
+        x, xd: task coordinates [m] and velocity [m/s], shape (m,).
+        gains: :class:`Gains` (or a pair ``(kp, kd)``).
+
+    Raises:
+        ShapeError: a target, ``x`` or ``xd`` of another shape than (m,), ``m = len(x)``.
+    """
+    if type(x) is not np.ndarray or x.ndim != 1 or x.dtype is not _F64 or not _is_vector(xd, len(x)):
+        x = as_array(x, (None,), "x")
+        xd = as_vector(xd, len(x), "xd")
+    x_d, xd_d, xdd_d = checked_target(target, len(x))
+    if type(gains) is not Gains:
+        gains = Gains(*gains)
+    return xdd_d + gains.kd * (xd_d - xd) + gains.kp * (x_d - x)
+
+
+def _time(t) -> float:
+    """``t`` [s] if it is a finite real number (one cheap test per call), else InvalidValueError."""
+    try:
+        if math.isfinite(t):
+            return t
+    except TypeError:
+        pass
+    return as_float(t, "t", unit=" [s]")
 
 
 class Reference:
@@ -63,22 +121,39 @@ class _Planar(Reference):
     """A curve ``c + a f1(t) e1 + b f2(t) e2`` in the plane spanned by unit vectors e1, e2."""
 
     def __init__(self, center, a: float, b: float, period: float, e1=None, e2=None) -> None:
-        self.center = as_vector(center, len(np.atleast_1d(center)), "center")
+        self.center = _point(center, "center")
         m = len(self.center)
         if m < 2:
             raise InvalidValueError(f"center: expected at least 2 coordinates, got {m}")
-        if not (np.isfinite(period) and period > 0):
-            raise InvalidValueError(f"period: expected a finite value > 0 s, got {period}")
-        self.e1 = np.eye(m)[0] if e1 is None else as_vector(e1, m, "e1")
-        self.e2 = np.eye(m)[1] if e2 is None else as_vector(e2, m, "e2")
-        self.a, self.b, self.period = float(a), float(b), float(period)
+        self.a, self.b = as_float(a, "a", unit=" [m]"), as_float(b, "b", unit=" [m]")
+        self.period = as_float(period, "period", low=0.0, low_open=True, unit=" [s]")
+        self.e1 = np.eye(m)[0] if e1 is None else _unit(e1, m, "e1")
+        self.e2 = np.eye(m)[1] if e2 is None else _unit(e2, m, "e2")
         self.omega = 2.0 * np.pi / self.period
+
+
+def _point(value, name: str) -> np.ndarray:
+    """A task point [m]: a finite real vector of any length >= 1."""
+    arr = as_array(value, (None,), name)
+    if not len(arr):
+        raise ShapeError(f"{name}: expected at least one coordinate, got shape (0,)")
+    return arr
+
+
+def _unit(value, m: int, name: str) -> np.ndarray:
+    """A unit vector of length ``m`` (to 1e-6), as the curves' amplitudes are in metres along it."""
+    e = as_vector(value, m, name)
+    norm = float(np.linalg.norm(e))
+    if abs(norm - 1.0) > 1e-6:
+        raise InvalidValueError(f"{name}: expected a unit vector, got norm {norm:g}")
+    return e
 
 
 class FigureEight(_Planar):
     """Figure-eight ``x_d = c + a sin(w t) e1 + b sin(2 w t) e2``, ``w = 2 pi / period``."""
 
     def at(self, t: float) -> Target:
+        t = _time(t)
         w, s1, c1 = self.omega, math.sin(self.omega * t), math.cos(self.omega * t)
         s2, c2 = math.sin(2 * w * t), math.cos(2 * w * t)
         x = self.center + self.a * s1 * self.e1 + self.b * s2 * self.e2
@@ -91,6 +166,7 @@ class Circle(_Planar):
     """Ellipse ``x_d = c + a sin(w t) e1 + b (cos(w t) - 1) e2`` (starts at c, radius a = b)."""
 
     def at(self, t: float) -> Target:
+        t = _time(t)
         w, s, c = self.omega, math.sin(self.omega * t), math.cos(self.omega * t)
         x = self.center + self.a * s * self.e1 + self.b * (c - 1.0) * self.e2
         xd = self.a * w * c * self.e1 - self.b * w * s * self.e2
@@ -103,13 +179,12 @@ class MinimumJerk(Reference):
     (Flash & Hogan 1985: ``s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5``), then holds ``goal``."""
 
     def __init__(self, start, goal, duration: float) -> None:
-        self.start = as_vector(start, len(np.atleast_1d(start)), "start")
+        self.start = _point(start, "start")
         self.goal = as_vector(goal, len(self.start), "goal")
-        if not (np.isfinite(duration) and duration > 0):
-            raise InvalidValueError(f"duration: expected a finite value > 0 s, got {duration}")
-        self.duration = float(duration)
+        self.duration = as_float(duration, "duration", low=0.0, low_open=True, unit=" [s]")
 
     def at(self, t: float) -> Target:
+        t = _time(t)
         T, d = self.duration, self.goal - self.start
         tau = min(max(t / T, 0.0), 1.0)
         s = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
@@ -124,9 +199,10 @@ class Constant(Reference):
     """A fixed target ``x`` [m] (set-point regulation)."""
 
     def __init__(self, x) -> None:
-        self.x = as_vector(x, len(np.atleast_1d(x)), "x")
+        self.x = _point(x, "x")
 
     def at(self, t: float) -> Target:
+        _time(t)
         z = np.zeros_like(self.x)
         return Target(self.x.copy(), z, z.copy())
 

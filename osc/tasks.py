@@ -35,7 +35,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from robots.checks import as_array
+from robots.checks import as_array, as_real
 from robots.errors import InvalidValueError, UnknownNameError
 
 from .laws import EPS_SIGMA
@@ -174,6 +174,9 @@ class PoseTarget:
     def __init__(self, position, R_d) -> None:
         if not callable(getattr(position, "at", None)):
             raise InvalidValueError(f"position: expected a Reference with at(t) -> Target, got {position!r}")
+        R_d = as_real(R_d, "R_d")
+        if R_d.shape != (3, 3):
+            raise InvalidValueError(f"R_d: expected a 3 x 3 rotation matrix, got shape {R_d.shape}")
         R_d = as_array(R_d, (3, 3), "R_d")
         orth = float(np.abs(R_d @ R_d.T - np.eye(3)).max())
         if orth > 1e-9 or np.linalg.det(R_d) <= 0:

@@ -31,15 +31,19 @@ On a torque-controlled robot ("velocity-based" operational-space control of Naka
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
 
-from robots.checks import as_vector
-from robots.errors import InvalidValueError, UnknownNameError
+from robots.checks import as_array, as_float, as_vector, real_view
+from robots.errors import InvalidValueError, ShapeError, UnknownNameError
 
-from .laws import solve_constrained
+from .laws import _check_damping, _raise_non_finite, solve_constrained
 from .metrics import Metric, MinTorque, get_metric
+from .references import checked_target
+
+_F64 = np.dtype(np.float64)
 
 EPS_RATE = 0.05
 """Damping starts when sigma_min(J W^{-1/2}) falls below this [m/rad for W = I]."""
@@ -112,16 +116,37 @@ def weighted_rate(
         damping: None for variable damping (``eps``, ``lambda_max``), or a fixed ``lambda`` >= 0.
             ``eps`` and ``lambda_max`` are in the units of ``sigma_min(J W^{-1/2})``: scaling W
             by ``c`` scales ``sigma_min`` by ``c^{-1/2}``, so scale them with W.
+
+    Raises:
+        ShapeError, NonFiniteError: a ``J`` that is not a real (m, n) matrix with m >= 1, other
+            inputs of the wrong shape, NaN or inf anywhere (named in the message).
+        InvalidValueError: a negative or non-real ``damping``, ``eps`` or ``lambda_max``.
     """
-    n = J.shape[1]
+    if type(J) is not np.ndarray or J.ndim != 2 or J.dtype is not _F64 or not J.shape[0]:
+        J = _jacobian(J, "J")
+    m, n = J.shape
+    Winv_JT = real_view(Winv_JT, (n, m), "Winv_JT")
     qd0 = np.zeros(n) if qd0 is None else as_vector(qd0, n, "qd0")
-    xd_ref = as_vector(xd_ref, J.shape[0], "xd_ref")
+    xd_ref = as_vector(xd_ref, m, "xd_ref")
     lam2 = None
     if damping is not None:
-        if not (np.isfinite(damping) and damping >= 0):
-            raise InvalidValueError(f"damping: expected a fixed lambda >= 0 or None (variable), got {damping}")
-        lam2 = float(damping) ** 2
-    return RateCommand(*solve_constrained(J, xd_ref, Winv_JT, qd0, eps, lambda_max, lam2, relative=False))
+        lam2 = as_float(damping, "damping (a fixed lambda; None for variable damping)", low=0.0) ** 2
+    _check_damping(eps, lambda_max)
+    try:
+        cmd = solve_constrained(J, xd_ref, Winv_JT, qd0, eps, lambda_max, lam2, relative=False)
+    except np.linalg.LinAlgError:  # only a non-finite input makes the minimum-norm fallback fail
+        cmd = None
+    if cmd is None or not math.isfinite(cmd.u @ cmd.u):  # NaN/inf in any input flows into qd
+        _raise_non_finite(np.array([math.nan]), J=J, Winv_JT=Winv_JT, xd_ref=xd_ref, qd0=qd0)
+    return RateCommand(*cmd)
+
+
+def _jacobian(J, name: str) -> np.ndarray:
+    """A real, finite task Jacobian of shape (m, n), m, n >= 1 (a checked copy)."""
+    J = as_array(J, (None, None), name)
+    if not J.size:
+        raise ShapeError(f"{name}: expected shape (m, n) with m, n >= 1, got {J.shape}")
+    return J
 
 
 def pseudoinverse_rate(J, xd_ref, qd0=None, damping=None) -> RateCommand:
@@ -130,14 +155,14 @@ def pseudoinverse_rate(J, xd_ref, qd0=None, damping=None) -> RateCommand:
     Equal to the pseudo-inverse form for J of full row rank; ``damping`` as
     in :func:`weighted_rate`.
     """
-    J = np.asarray(J, dtype=float)
+    J = _jacobian(J, "J")
     return weighted_rate(J, xd_ref, J.T, qd0, damping)
 
 
 def damped_least_squares(J, xd_ref, lam: float, qd0=None) -> RateCommand:
     r"""``qd = qd0 + J^T (J J^T + lam^2 I)^{-1} (xd_ref - J qd0)`` [rad/s] with fixed ``lam`` >= 0
     (Nakamura & Hanafusa 1986; Wampler 1986). ``lam = 0`` is :func:`pseudoinverse_rate`."""
-    J = np.asarray(J, dtype=float)
+    J = _jacobian(J, "J")
     return weighted_rate(J, xd_ref, J.T, qd0, damping=lam)
 
 
@@ -153,7 +178,7 @@ def resolved_velocity(snap, xd_ref, weight="identity", qd0=None, A=None, damping
         A: another task's Jacobian (m, n); default the snapshot's ``J``.
         damping: None (variable damping) or a fixed lambda.
     """
-    J = snap.J if A is None else A
+    J = snap.J if A is None else as_array(A, (None, len(snap.q)), "A")
     return weighted_rate(J, xd_ref, get_weight(weight).inv_times(snap, J.T), qd0, damping)
 
 
@@ -168,7 +193,7 @@ class WeightedRate:
 
     def __init__(self, weight="identity", damping=None) -> None:
         self.weight = get_weight(weight)
-        self.damping = damping
+        self.damping = None if damping is None else as_float(damping, "damping", low=0.0)
 
     def __call__(self, kin, A, xd_ref, qd0) -> RateCommand:
         return weighted_rate(A, xd_ref, self.weight.inv_times(kin, A.T), qd0, self.damping)
@@ -229,9 +254,12 @@ class RateServo:
         servo_kd: float = 40.0,
         dt: float = 1e-3,
     ) -> None:
-        for label, val in (("k", k), ("k0", k0), ("servo_kp", servo_kp), ("servo_kd", servo_kd), ("dt", dt)):
-            if not (np.isfinite(val) and val >= 0) or (label == "dt" and val == 0):
-                raise InvalidValueError(f"{label}: expected a finite value >= 0 (dt > 0), got {val}")
+        k, k0 = as_float(k, "k", low=0.0, unit=" [1/s]"), as_float(k0, "k0", low=0.0, unit=" [1/s]")
+        servo_kp = as_float(servo_kp, "servo_kp", low=0.0, unit=" [1/s^2]")
+        servo_kd = as_float(servo_kd, "servo_kd", low=0.0, unit=" [1/s]")
+        dt = as_float(dt, "dt", low=0.0, low_open=True, unit=" [s]")
+        if rate is not None and not callable(rate):
+            raise InvalidValueError(f"rate: expected a callable rate(kin, A, xd_ref, qd0) -> RateCommand, got {rate!r}")
         self.robot = robot
         self.rate = WeightedRate() if rate is None else rate
         self.k, self.k0, self.servo_kp, self.servo_kd, self.dt = k, k0, servo_kp, servo_kd, dt
@@ -246,9 +274,11 @@ class RateServo:
     def desired_rate(self, kin, task, target):
         """``(A, xd_ref, qd0)`` at the snapshot ``kin`` of ``q_d``: the rate law's inputs."""
         if task is None or task.from_snapshot:
+            target = checked_target(target, len(kin.x))  # never broadcast a target of another dimension
             A, err = kin.J, target.x - kin.x
         else:
-            A, err = task.jacobian(kin), task.error(kin, as_vector(target.x, task.dim, "target.x"))
+            target = checked_target(target, task.dim)
+            A, err = task.jacobian(kin), task.error(kin, target.x)
         return A, target.xd + self.k * err, -self.k0 * (kin.q - self.q_rest)
 
     def __call__(self, snap, task, xdd_ref=None, u1=None, target=None) -> ServoCommand:

@@ -21,7 +21,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from .checks import as_vector, readonly
+from .checks import as_flag, as_float, as_generator, as_int, as_vector, readonly
 from .errors import InvalidValueError, NonFiniteError, UnknownNameError
 from .mjcf import build_mjcf, compile_mjcf, joint_axis, payload_inertia
 
@@ -120,9 +120,7 @@ class Robot:
         self.frame_id = frame_id(model, task_frame)
         if model.frames[self.frame_id].parentJoint == 0:
             raise InvalidValueError(f"task frame {task_frame!r} is fixed to the world; it must move with a joint")
-        self.task_rows = tuple(int(r) for r in task_rows)
-        if not self.task_rows or any(r not in range(6) for r in self.task_rows):
-            raise InvalidValueError(f"task_rows: expected indices in 0..5, got {self.task_rows}")
+        self.task_rows = _task_rows(task_rows)
         self.q_min = readonly(model.lowerPositionLimit.copy())
         self.q_max = readonly(model.upperPositionLimit.copy())
         self.v_max = readonly(model.velocityLimit.copy())
@@ -168,6 +166,8 @@ class Robot:
             joint_limits: enforce position limits in MuJoCo (constraint forces enter ``qacc``).
             armature: rotor inertia [kg m^2] added on every joint (unknown to :attr:`model`).
         """
+        joint_limits = as_flag(joint_limits, "joint_limits")
+        armature = as_float(armature, "armature", low=0.0, unit=" [kg m^2]")
         if not joint_limits and armature == 0.0:
             return self.mj_model
         text = build_mjcf(
@@ -182,8 +182,7 @@ class Robot:
         model and hence in the MuJoCo model generated from it. This is the "true" robot of a
         mismatch study; ``Simulation(robot, payload=mass)`` simulates it.
         """
-        if not np.isfinite(mass) or mass < 0:
-            raise InvalidValueError(f"payload mass: expected a finite value >= 0 kg, got {mass}")
+        mass = as_float(mass, "payload mass", low=0.0, unit=" [kg]")
         model = self.model.copy()
         frame = model.frames[self.frame_id]
         model.appendBodyToJoint(frame.parentJoint, payload_inertia(mass, frame.placement), pin.SE3.Identity())
@@ -268,13 +267,24 @@ class Robot:
         Returns:
             ``(q, v)``, each shape (nv,), uniform within the shrunken limits.
         """
-        if not 0.0 <= margin < 0.5:
-            raise InvalidValueError(f"margin: expected 0 <= margin < 0.5, got {margin}")
-        rng = np.random.default_rng(seed)
+        margin = as_float(margin, "margin", low=0.0, high=0.5, high_open=True)
+        speed = as_float(speed, "speed", low=0.0, unit=" (a fraction of v_max)")
+        rng = as_generator(seed)
         span = self.q_max - self.q_min
         q = rng.uniform(self.q_min + margin * span, self.q_max - margin * span)
         v = rng.uniform(-speed * self.v_max, speed * self.v_max)
         return q, v
+
+
+def _task_rows(task_rows) -> tuple[int, ...]:
+    """``task_rows`` as a tuple of distinct integers in 0..5 (a float such as 0.7 is refused, not
+    truncated)."""
+    if isinstance(task_rows, (str, bytes)) or not hasattr(task_rows, "__iter__"):
+        raise InvalidValueError(f"task_rows: expected a sequence of distinct indices in 0..5, got {task_rows!r}")
+    rows = tuple(as_int(r, "task_rows entry", 0, 5) for r in task_rows)
+    if not rows or len(set(rows)) != len(rows):
+        raise InvalidValueError(f"task_rows: expected a non-empty sequence of distinct indices in 0..5, got {rows}")
+    return rows
 
 
 def frame_id(model: pin.Model, name: str) -> int:
@@ -327,6 +337,12 @@ def from_urdf(
         InvalidValueError: a missing or malformed URDF, unsupported joints, bad limits.
         UnknownNameError: an unknown task frame or locked joint (the valid names are listed).
     """
+    if not isinstance(path, (str, Path)) and not hasattr(path, "__fspath__"):
+        raise InvalidValueError(f"URDF path: expected a file name, got {path!r} ({type(path).__name__})")
+    if not isinstance(task_frame, str):
+        raise InvalidValueError(f"task_frame: expected a frame name (str), got {task_frame!r}")
+    if name is not None and not isinstance(name, str):
+        raise InvalidValueError(f"name: expected a str or None, got {name!r}")
     path = Path(path)
     if not path.is_file():
         raise InvalidValueError(f"URDF file {str(path)!r} does not exist")
@@ -337,6 +353,11 @@ def from_urdf(
     names = list(full.names)[1:]
     if isinstance(lock_joints, str):
         lock_joints = (lock_joints,)
+    lock_joints = tuple(lock_joints) if hasattr(lock_joints, "__iter__") else (lock_joints,)
+    if not all(isinstance(j, str) for j in lock_joints):
+        raise InvalidValueError(
+            f"lock_joints: expected joint names (str), got {lock_joints!r}; valid: {', '.join(names)}"
+        )
     unknown = [j for j in lock_joints if j not in names]
     if unknown:
         raise UnknownNameError("joint", unknown[0], names)

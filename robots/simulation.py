@@ -16,8 +16,8 @@ from collections.abc import Callable
 import mujoco
 import numpy as np
 
-from .checks import as_vector
-from .errors import InvalidValueError, ModelFileError, SimulationError
+from .checks import as_flag, as_float, as_generator, as_vector, broadcast_vector, nonnegative
+from .errors import InvalidValueError, ModelFileError, OpspaceError, SimulationError
 from .files import load_npz, save_npz_atomic
 from .robot import Robot
 
@@ -51,24 +51,25 @@ class Simulation:
         joint_limits: bool = False,
         seed=None,
     ) -> None:
-        for label, val in (("dt", dt), ("payload", payload), ("armature", armature), ("torque_noise", torque_noise)):
-            if not np.isfinite(val) or val < 0 or (label == "dt" and val == 0):
-                raise InvalidValueError(
-                    f"{label}: expected a finite value {'> 0' if label == 'dt' else '>= 0'}, got {val}"
-                )
+        if not isinstance(robot, Robot):
+            raise InvalidValueError(f"robot: expected a robots.Robot (robots.load or robots.from_urdf), got {robot!r}")
+        dt = as_float(dt, "dt", low=0.0, low_open=True, unit=" [s]")
+        payload = as_float(payload, "payload", low=0.0, unit=" [kg]")
+        armature = as_float(armature, "armature", low=0.0, unit=" [kg m^2]")
+        torque_noise = as_float(torque_noise, "torque_noise", low=0.0, unit=" [N m]")
+        joint_limits = as_flag(joint_limits, "joint_limits")
         self.robot = robot
         n = robot.nv
-        self.friction = np.broadcast_to(np.asarray(friction, dtype=float), (n,)).copy()
-        if not np.all(np.isfinite(self.friction)) or np.any(self.friction < 0):
-            raise InvalidValueError(f"friction: expected finite values >= 0 N m s/rad, got {friction}")
-        self.payload, self.armature, self.torque_noise = float(payload), float(armature), float(torque_noise)
+        self.friction = nonnegative(broadcast_vector(friction, n, "friction"), "friction", " [N m s/rad]")
+        self.payload, self.armature, self.torque_noise = payload, armature, torque_noise
+        rng = as_generator(seed)
         plant = robot.with_payload(payload) if payload > 0 else robot
         # a private copy: the robot's compiled model is shared, and the time step is ours alone
         self.model = copy.copy(plant.mujoco_model(joint_limits=joint_limits, armature=armature))
         self.model.opt.timestep = dt
         self.data = mujoco.MjData(self.model)
-        self.dt = float(dt)
-        self._rng = np.random.default_rng(seed)
+        self.dt = dt
+        self._rng = rng
         self._steps = 0
         self.qacc = np.zeros(n)
         self.last_u = np.zeros(n)
@@ -201,10 +202,21 @@ def rollout(
 
     Returns a :class:`Log` of every step. ``progress(dt_sim)`` is called every 100 steps with
     the simulated seconds done since the last call (a progress bar's ``update``, say).
+
+    Raises:
+        InvalidValueError: a ``duration`` shorter than one step, a non-callable controller.
+        ShapeError, NonFiniteError: a controller output that is not a finite vector of shape
+            (n,) (named with the step and time; a scalar is not broadcast).
     """
-    if not np.isfinite(duration) or duration <= 0:
-        raise InvalidValueError(f"duration: expected a finite value > 0 s, got {duration}")
+    if not isinstance(sim, Simulation):
+        raise InvalidValueError(f"sim: expected a robots.Simulation, got {sim!r}")
+    for label, fn in (("controller", controller), ("progress", progress)):
+        if not callable(fn) and not (label == "progress" and fn is None):
+            raise InvalidValueError(f"{label}: expected a callable, got {fn!r}")
+    duration = as_float(duration, "duration", low=0.0, low_open=True, unit=" [s]")
     steps = int(round(duration / sim.dt))
+    if steps < 1:
+        raise InvalidValueError(f"duration: expected at least one step of dt = {sim.dt:g} s, got {duration:g} s")
     n, robot = sim.robot.nv, sim.robot
     t = np.empty(steps)
     q, v, qacc, u = (np.empty((steps, n)) for _ in range(4))
@@ -212,9 +224,21 @@ def rollout(
     for k in range(steps):
         t[k], q[k], v[k] = sim.time, sim.q, sim.v
         x[k] = robot.forward(q[k])[list(robot.task_rows)] if max(robot.task_rows) < 3 else robot.kinematics(q[k]).x
-        u[k] = controller(t[k], q[k].copy(), v[k].copy())
+        uk = controller(t[k], q[k].copy(), v[k].copy())
+        # checked before the row is written, so a scalar or a short vector is never broadcast
+        if type(uk) is not np.ndarray or uk.shape != (n,) or uk.dtype != np.float64:
+            uk = _controller_output(uk, n, k, t[k])
+        u[k] = uk
         sim.step(u[k])
         qacc[k] = sim.qacc
         if progress is not None and k % 100 == 99:
             progress(100 * sim.dt)
     return Log(t=t, q=q, v=v, qacc=qacc, u=u, x=x)
+
+
+def _controller_output(u, n: int, k: int, t: float) -> np.ndarray:
+    """The controller's output ``u`` as a vector of shape (n,), or the error naming the step."""
+    try:
+        return as_vector(u, n, "u")
+    except OpspaceError as exc:
+        raise type(exc)(f"controller output at step {k} (t = {t:.4f} s): {exc}") from exc

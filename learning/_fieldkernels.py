@@ -19,8 +19,11 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-# reassociation and fused multiply-add only: NaN and infinity keep their IEEE meaning
-_FAST = {"reassoc", "contract"}
+# strict IEEE arithmetic (no reassociation, no fused multiply-add): the kernels give the same
+# bits on every CPU the JIT compiles for, so a sweep over a mixed Ray cluster stays reproducible;
+# the field loops vectorise without it (each lane is a field), only the K-long pass of locate
+# pays (~2 us at 500 fields)
+_FAST = False
 
 
 @numba.njit(cache=True, fastmath=_FAST)

@@ -27,9 +27,10 @@ import statistics
 import numpy as np
 
 import robots
+from osc.controller import Controller
 from osc.laws import pointwise_optimal
 from osc.posture import default_posture
-from osc.qp import QPLaw, QPOperationalSpaceController
+from osc.qp import QPLaw, qp_law
 from osc.references import FigureEight, default_reference
 
 from . import median_us
@@ -52,23 +53,23 @@ def _cycler(items):
 
 
 def _record(robot, period: float, duration: float):
-    """Closed-loop states ``(t, q, v, xdd_ref, u1)`` of the QP controller, and the controller."""
+    """Closed-loop states ``(t, q, v, xdd_ref, u1, target)`` of the QP controller, and the controller."""
     base = default_reference(robot, "figure8")
     ref = FigureEight(base.center, base.a, base.b, period, base.e1, base.e2)
     posture = default_posture(robot, "khatib")
-    ctrl = QPOperationalSpaceController(robot, ref, "khatib", posture, torque_limit_scale=TIGHT)
+    ctrl = Controller(robot, qp_law(robot, "khatib", torque_limit_scale=TIGHT), ref, posture)
     log = robots.rollout(robots.Simulation(robot), ctrl, duration)
     cases = []
     for t, q, v in zip(log.t, log.q, log.v, strict=True):
         snap = robot.kinematics(q, v)
-        cases.append((t, q, v, ctrl.xdd_ref(t, snap), posture(snap)))
+        cases.append((t, q, v, ctrl.xdd_ref(t, snap), posture(snap), ref.at(t)))
     return cases, ctrl
 
 
-def _fractions(robot, limits, cases) -> tuple[float, float, float]:
+def _fractions(robot, ctrl, cases) -> tuple[float, float, float]:
     """Shares of ``cases`` with an active bound and with a fallback; median OSQP iterations."""
-    law = QPLaw(limits, "khatib")
-    cmds = [law(robot.kinematics(q, v), xdd, u1) for _, q, v, xdd, u1 in cases]
+    law = QPLaw(ctrl.law.limits, "khatib")
+    cmds = [law(robot.kinematics(q, v), ctrl.task, xdd, u1, tg) for _, q, v, xdd, u1, tg in cases]
     active = float(np.mean([c.active_torque.any() or c.active_joint.any() for c in cmds]))
     return active, float(np.mean([c.fallback for c in cmds])), statistics.median(c.iterations for c in cmds)
 
@@ -82,18 +83,19 @@ def robot_figures(name: str, quick: bool) -> dict:
         nxt = _cycler(states)
 
         def fn():
-            _, q, v, xdd, u1 = nxt()
-            return law(robot.kinematics(q, v), xdd, u1)
+            _, q, v, xdd, u1, tg = nxt()
+            return law(robot.kinematics(q, v), ctrl.task, xdd, u1, tg)
 
         return fn
 
-    fast = QPLaw(ctrl.limits, "khatib")
+    limits = ctrl.law.limits
+    fast = QPLaw(limits, "khatib")
     out = {"qp_us": median_us(law_step(fast), repeat, repeat // 10)}
-    rebuild = QPLaw(ctrl.limits, "khatib", solver="osqp")
+    rebuild = QPLaw(limits, "khatib", solver="osqp")
     out["qp_rebuild_us"] = median_us(law_step(rebuild), rebuild_repeat, rebuild_repeat // 10)
     out["ratio_rebuild_over_qp"] = out["qp_rebuild_us"] / out["qp_us"]
     try:
-        daqp = QPLaw(ctrl.limits, "khatib", solver="daqp")
+        daqp = QPLaw(limits, "khatib", solver="daqp")
         out["qp_daqp_us"] = median_us(law_step(daqp), repeat, repeat // 10)
     except robots.UnknownNameError:
         out["qp_daqp_us"] = None
@@ -101,7 +103,7 @@ def robot_figures(name: str, quick: bool) -> dict:
     nxt = _cycler(cases)
 
     def analytic():
-        _, q, v, xdd, u1 = nxt()
+        _, q, v, xdd, u1, _ = nxt()
         return pointwise_optimal(robot.kinematics(q, v), xdd, "khatib", u1)
 
     out["analytic_us"] = median_us(analytic, repeat, repeat // 10)
@@ -109,12 +111,12 @@ def robot_figures(name: str, quick: bool) -> dict:
     out["qp_controller_us"] = median_us(lambda: ctrl(*nxt_c()[:3]), repeat, repeat // 10)
 
     out["active_bound_fraction"], out["fallback_fraction"], out["osqp_iterations_median"] = _fractions(
-        robot, ctrl.limits, cases
+        robot, ctrl, cases
     )
     out["steps_replayed"] = len(cases)
     fast_cases, _ = _record(robot, FAST_PERIOD[name], 1.0 if quick else 2.0)
-    out["qp_binding_us"] = median_us(law_step(QPLaw(ctrl.limits, "khatib"), fast_cases), repeat, repeat // 10)
-    out["binding_active_fraction"], out["binding_fallback_fraction"], _ = _fractions(robot, ctrl.limits, fast_cases)
+    out["qp_binding_us"] = median_us(law_step(QPLaw(limits, "khatib"), fast_cases), repeat, repeat // 10)
+    out["binding_active_fraction"], out["binding_fallback_fraction"], _ = _fractions(robot, ctrl, fast_cases)
     return out
 
 

@@ -39,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robots.checks import as_array
+from robots.checks import as_array, as_float, as_int, as_real
 from robots.errors import InvalidValueError, ShapeError
 
 ALPHA_Z = 25.0  # [1] spring constant of the transformation system (dcp.m)
@@ -56,6 +56,9 @@ class CanonicalSystem:
 
     alpha_x: float = ALPHA_Z / 3.0
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "alpha_x", as_float(self.alpha_x, "alpha_x", low=0.0, low_open=True))
+
     def phase(self, duration: float, dt: float, t_end: float | None = None) -> np.ndarray:
         """Phase ``x_k`` at ``t_k = k dt``, ``k = 0..H`` by the Euler step of ``dcp.m``, shape (H+1,):
         ``x_{k+1} = x_k - dt tau alpha_x x_k``.
@@ -71,9 +74,16 @@ class CanonicalSystem:
 
 def n_steps_of(duration: float, dt: float) -> int:
     """Number of Euler steps ``H = round(T / dt)``; raises if T or dt is not positive."""
-    if not (duration > 0 and dt > 0 and np.isfinite(duration) and np.isfinite(dt)):
-        raise InvalidValueError(f"expected duration > 0 and dt > 0, got duration={duration}, dt={dt}")
-    return int(round(duration / dt))
+    try:
+        ok = duration > 0 and dt > 0 and np.isfinite(duration) and np.isfinite(dt)
+    except TypeError:
+        ok = False
+    if not ok or isinstance(duration, bool) or isinstance(dt, bool):
+        raise InvalidValueError(f"expected duration > 0 and dt > 0 [s], finite, got duration={duration!r}, dt={dt!r}")
+    n = int(round(duration / dt))
+    if n < 1:
+        raise InvalidValueError(f"expected duration >= dt (at least one step), got duration={duration}, dt={dt}")
+    return n
 
 
 @dataclass(frozen=True)
@@ -118,14 +128,18 @@ class DMP:
     # -- constants -------------------------------------------------------------------------
     @property
     def constants(self) -> tuple[float, float, float, float]:
-        """``(alpha_z, beta_z, alpha_x, alpha_g)`` with the ``dcp.m`` defaults filled in."""
-        az = float(self.alpha_z)
-        return (
-            az,
-            az / 4.0 if self.beta_z is None else float(self.beta_z),
-            az / 3.0 if self.alpha_x is None else float(self.alpha_x),
-            az / 2.0 if self.alpha_g is None else float(self.alpha_g),
-        )
+        """``(alpha_z, beta_z, alpha_x, alpha_g)`` with the ``dcp.m`` defaults filled in; each
+        finite and > 0 (checked here, as ``__init__`` only stores the hyperparameters)."""
+        az = as_float(self.alpha_z, "alpha_z", low=0.0, low_open=True)
+        given = {"beta_z": self.beta_z, "alpha_x": self.alpha_x, "alpha_g": self.alpha_g}
+        defaults = {"beta_z": az / 4.0, "alpha_x": az / 3.0, "alpha_g": az / 2.0}
+        vals = [defaults[k] if v is None else as_float(v, k, low=0.0, low_open=True) for k, v in given.items()]
+        return (az, *vals)
+
+    @property
+    def dims(self) -> tuple[int, int]:
+        """``(n_dofs, n_bases)``, checked: ``n_dofs >= 1``, ``n_bases >= 2``."""
+        return as_int(self.n_dofs, "n_dofs", low=1), as_int(self.n_bases, "n_bases", low=2)
 
     @property
     def canonical(self) -> CanonicalSystem:
@@ -134,9 +148,7 @@ class DMP:
     def centres_widths(self) -> tuple[np.ndarray, np.ndarray]:
         """Basis centres ``c_i = exp(-alpha_x t_i)``, ``t_i`` evenly on [0, 0.5] s, and widths
         ``D_i = 1 / (0.55 (c_{i+1} - c_i))^2`` (last width repeated), both shape (n,)."""
-        if int(self.n_bases) < 2:
-            raise InvalidValueError(f"n_bases: expected >= 2, got {self.n_bases}")
-        c = np.exp(-self.constants[2] * np.linspace(0.0, NOMINAL_DURATION, int(self.n_bases)))
+        c = np.exp(-self.constants[2] * np.linspace(0.0, NOMINAL_DURATION, self.dims[1]))
         d = 1.0 / (0.55 * np.diff(c)) ** 2
         return c, np.append(d, d[-1])
 
@@ -146,7 +158,7 @@ class DMP:
         ``f = s * basis(x) @ w``: these are the features of the forcing term (spec 6.7).
         """
         c, d = self.centres_widths()
-        x = np.asarray(x, dtype=float)[..., None]
+        x = as_real(x, "x")[..., None]
         psi = np.exp(-0.5 * d * (x - c) ** 2)
         return psi * x / (psi.sum(axis=-1, keepdims=True) + 1e-10)
 
@@ -163,11 +175,14 @@ class DMP:
         Returns:
             self, with ``weights_`` (d, n), ``y0_`` (d,), ``goal_`` (d,), ``dG_`` (d,), ``duration_`` [s].
         """
-        y = np.asarray(y_demo, dtype=float)
+        y = as_real(y_demo, "y_demo")
         y = y[:, None] if y.ndim == 1 else y
-        y = as_array(y, (y.shape[0], int(self.n_dofs)), "y_demo")
+        if y.ndim != 2:
+            raise ShapeError(f"y_demo: expected shape (H+1, {self.n_dofs}), got {y.shape}")
+        y = as_array(y, (y.shape[0], self.dims[0]), "y_demo")
         if y.shape[0] < 3:
             raise ShapeError(f"y_demo: expected at least 3 samples, got {y.shape[0]}")
+        dt = as_float(dt, "dt", low=0.0, low_open=True, unit=" [s]")
         duration = (y.shape[0] - 1) * dt
         tau = NOMINAL_DURATION / duration
         az, bz, _, _ = self.constants
@@ -215,31 +230,38 @@ class DMP:
             t_end: integrate until ``t_end`` [s] (default T) with the same ``tau``, e.g. to watch
                 the convergence to the goal after the movement time.
         """
-        d = int(self.n_dofs)
+        d, n = self.dims
+        n_steps_of(duration, dt)  # the movement time itself must be valid, whatever t_end
         n_steps = n_steps_of(duration if t_end is None else t_end, dt)
         fitted = hasattr(self, "weights_")
         if weights is None and not fitted:
             raise InvalidValueError("this DMP is not fitted: call fit(y_demo, dt) first or pass weights")
-        w = self.weights_ if weights is None else np.asarray(weights, dtype=float)
+        w = self.weights_ if weights is None else as_real(weights, "weights")
         w = w[None] if w.ndim == 2 else w
-        if w.ndim != 3 or w.shape[1:] != (d, int(self.n_bases)):
-            n = int(self.n_bases)
+        if w.ndim != 3 or w.shape[1:] != (d, n):
             raise ShapeError(f"weights: expected shape ({d}, {n}) or (E, {d}, {n}), got {w.shape}")
+        w = as_array(w, w.shape, "weights")
         y0 = as_array(self.y0_ if y0 is None and fitted else (np.zeros(d) if y0 is None else y0), (d,), "y0")
         goal = as_array(self.goal_ if goal is None and fitted else (np.ones(d) if goal is None else goal), (d,), "goal")
         dG = as_array(self.dG_ if dG is None and fitted else (goal - y0 if dG is None else dG), (d,), "dG")
         n_roll = w.shape[0]
         if noise is not None:
-            noise = np.asarray(noise, dtype=float)
-            n_roll = max(n_roll, noise.shape[0])
-            if noise.shape != (n_roll, n_steps, d):
+            noise = as_real(noise, "noise")
+            n_roll = max(n_roll, noise.shape[0]) if noise.ndim else n_roll
+            if noise.shape != (n_roll, n_steps, d) or (w.shape[0] not in (1, n_roll)):
                 raise ShapeError(f"noise: expected shape ({n_roll}, {n_steps}, {d}), got {noise.shape}")
         az, bz, _, ag = self.constants
         tau = NOMINAL_DURATION / duration
         x = self.canonical.phase(duration, dt, t_end)
         feats = self.basis(x)  # (H+1, n)
-        k_change = n_steps + 1 if goal_change is None else int(round(goal_change[0] / dt))
-        target_new = goal if goal_change is None else as_array(goal_change[1], (d,), "goal_change[1]")
+        if goal_change is not None:
+            try:
+                t_change, new_goal = goal_change
+            except (TypeError, ValueError) as exc:
+                raise InvalidValueError(f"goal_change: expected (t_c [s], G_new (d,)), got {goal_change!r}") from exc
+            t_change = as_float(t_change, "goal_change[0] (t_c)", low=0.0, unit=" [s]")
+        k_change = n_steps + 1 if goal_change is None else int(round(t_change / dt))
+        target_new = goal if goal_change is None else as_array(new_goal, (d,), "goal_change[1]")
         shape = (n_roll, n_steps + 1, d)
         ys, yds, ydds, fs, ss = (np.empty(shape) for _ in range(5))
         y = np.broadcast_to(y0, (n_roll, d)).copy()

@@ -32,10 +32,12 @@ in place, an update returns a new policy.
 
 from __future__ import annotations
 
+import inspect
 from abc import ABC, abstractmethod
 
 import numpy as np
 
+from robots.checks import as_flag, as_float, as_int
 from robots.errors import InvalidValueError, UnknownNameError
 
 from ..rwr import weighted_least_squares, weighted_mean
@@ -63,8 +65,22 @@ class Update(ABC):
     def update(self, policy: Policy, samples: Samples, rewards) -> Policy:
         """Return the new policy; ``samples`` and ``rewards`` (E, H) are not modified."""
 
+    def validate(self) -> Update:
+        """Check the hyperparameters (``__init__`` only stores them, scikit-learn style); raises
+        :class:`InvalidValueError` naming the first bad one. Returns self. Called by
+        :func:`make_method`, :class:`~.loops.AskTell` and :meth:`check_policy`."""
+        as_int(self.batch_size, "batch_size", low=1)
+        as_int(self.history, "history", low=0)
+        return self
+
     def check_policy(self, policy: Policy) -> None:
-        """Raise :class:`InvalidValueError` if ``policy`` explores the wrong way for this method."""
+        """Raise :class:`InvalidValueError` if the hyperparameters are bad, ``policy`` is not a
+        policy, or it explores the wrong way for this method."""
+        self.validate()
+        if not isinstance(policy, (GaussianLinearPolicy, GaussianParameterPolicy)):
+            raise InvalidValueError(
+                f"policy: expected a GaussianLinearPolicy or GaussianParameterPolicy, got {type(policy).__name__}"
+            )
         if self.exploration != "any" and policy.exploration != self.exploration:
             raise InvalidValueError(
                 f"{type(self).__name__} needs {self.exploration}-space exploration, got a {type(policy).__name__}"
@@ -83,6 +99,17 @@ class GradientUpdate(Update):
         self.batch_size = batch_size
         self.learning_rate = learning_rate
         self.normalize = normalize
+
+    def validate(self) -> Update:
+        super().validate()
+        as_float(self.learning_rate, "learning_rate", low=0.0, low_open=True)
+        as_flag(self.normalize, "normalize")
+        for name in ("baseline",):
+            if hasattr(self, name):
+                as_flag(getattr(self, name), name)
+        if hasattr(self, "ridge"):
+            as_float(self.ridge, "ridge", low=0.0)
+        return self
 
     @abstractmethod
     def estimate(self, policy: Policy, samples: Samples, rewards) -> np.ndarray:
@@ -113,7 +140,7 @@ class FiniteDifference(GradientUpdate):
     exploration = "parameter"
 
     def estimate(self, policy: Policy, samples: Samples, rewards) -> np.ndarray:
-        returns = check_rewards(samples, rewards).sum(axis=1)
+        returns = check_rewards(samples, rewards, policy).sum(axis=1)
         design = np.column_stack([samples.params - policy.theta, np.ones(samples.n_rollouts)])
         coef, *_ = np.linalg.lstsq(design, returns, rcond=None)
         return coef[:-1]
@@ -139,7 +166,7 @@ class Reinforce(GradientUpdate):
         self.baseline = baseline
 
     def estimate(self, policy: Policy, samples: Samples, rewards) -> np.ndarray:
-        r = check_rewards(samples, rewards)
+        r = check_rewards(samples, rewards, policy)
         psi = episode_scores(policy, samples)  # (E, n)
         ret = r.sum(axis=1)[:, None]  # (E, 1)
         b = _optimal_baseline(psi, ret, axis=0) if self.baseline else 0.0
@@ -164,7 +191,7 @@ class GPOMDP(GradientUpdate):
         self.baseline = baseline
 
     def estimate(self, policy: Policy, samples: Samples, rewards) -> np.ndarray:
-        r = check_rewards(samples, rewards)
+        r = check_rewards(samples, rewards, policy)
         cum = np.cumsum(step_scores(policy, samples, r.shape[1]), axis=1)  # (E, H, n)
         rr = r[:, :, None]
         b = _optimal_baseline(cum, rr, axis=0) if self.baseline else 0.0
@@ -199,7 +226,7 @@ class ENAC(GradientUpdate):
         self.ridge = ridge
 
     def estimate(self, policy: Policy, samples: Samples, rewards) -> np.ndarray:
-        r = check_rewards(samples, rewards)
+        r = check_rewards(samples, rewards, policy)
         psi = episode_scores(policy, samples)
         design = np.column_stack([psi, np.ones(len(psi))])
         gram = design.T @ design + self.ridge * np.eye(design.shape[1])
@@ -244,9 +271,17 @@ class ERWR(Update):
         self.batch_size = 1
         self.history = n_best
 
+    def validate(self) -> Update:
+        super().validate()
+        as_int(self.n_best, "n_best", low=1)
+        as_float(self.ridge, "ridge", low=0.0)
+        return self
+
     def update(self, policy: Policy, samples: Samples, rewards) -> GaussianLinearPolicy:
         self.check_policy(policy)
-        idx, ret = _best(check_rewards(samples, rewards), self.n_best)
+        idx, ret = _best(check_rewards(samples, rewards, policy), self.n_best)
+        if samples.features is None:
+            raise InvalidValueError("eRWR needs samples.features and samples.actions (per-step exploration)")
         phi, u = samples.features[idx], samples.actions[idx]  # (E, H, n, d), (E, H, d)
         rows = phi.transpose(0, 1, 3, 2).reshape(-1, phi.shape[2])  # one row per (e, t, action component)
         wts = np.repeat(ret, u[0].size)
@@ -285,11 +320,31 @@ class PoWER(Update):
         self.adapt_variance = adapt_variance
         self.variance_bounds = variance_bounds
         self.batch_size = 1
-        self.history = max(n_best, n_best_variance if adapt_variance else 0)
+
+    @property
+    def history(self) -> int:
+        """Rollouts kept for importance sampling: enough for the mean's and the variance's best."""
+        return max(self.n_best, self.n_best_variance if self.adapt_variance else 0)
+
+    def validate(self) -> Update:
+        as_int(self.n_best, "n_best", low=1)
+        as_int(self.n_best_variance, "n_best_variance", low=1)
+        as_flag(self.adapt_variance, "adapt_variance")
+        super().validate()
+        try:
+            lo, hi = self.variance_bounds
+        except (TypeError, ValueError) as exc:
+            raise InvalidValueError(f"variance_bounds: expected (low, high), got {self.variance_bounds!r}") from exc
+        lo = as_float(lo, "variance_bounds low", low=0.0)
+        if as_float(hi, "variance_bounds high", low=0.0, allow_inf=True) < lo:
+            raise InvalidValueError(f"variance_bounds: expected low <= high, got {self.variance_bounds!r}")
+        return self
 
     def update(self, policy: Policy, samples: Samples, rewards) -> GaussianParameterPolicy:
         self.check_policy(policy)
-        r = check_rewards(samples, rewards)
+        r = check_rewards(samples, rewards, policy)
+        if samples.variance is None:
+            raise InvalidValueError("PoWER needs samples.variance (the exploration variance of each rollout)")
         idx, ret = _best(r, self.n_best)
         eps = samples.params[idx] - policy.theta
         inv_var = 1.0 / samples.variance[idx]
@@ -308,7 +363,20 @@ CLASSES = {"fd": FiniteDifference, "reinforce": Reinforce, "gpomdp": GPOMDP, "en
 
 
 def make_method(name: str, **hyperparameters) -> Update:
-    """The update called ``name`` (one of :data:`METHODS`) with the given hyperparameters."""
-    if name not in CLASSES:
+    """The update called ``name`` (one of :data:`METHODS`) with the given hyperparameters.
+
+    Raises :class:`UnknownNameError` for an unknown method or hyperparameter (the valid ones
+    are listed), :class:`InvalidValueError` for a missing or bad value.
+    """
+    if not isinstance(name, str) or name not in CLASSES:
         raise UnknownNameError("method", name, METHODS)
-    return CLASSES[name](**hyperparameters)
+    cls = CLASSES[name]
+    params = inspect.signature(cls.__init__).parameters
+    valid = [p for p in params if p != "self"]
+    for key in hyperparameters:
+        if key not in valid:
+            raise UnknownNameError(f"hyperparameter of {name}", key, valid)
+    missing = [p for p in valid if params[p].default is inspect.Parameter.empty and p not in hyperparameters]
+    if missing:
+        raise InvalidValueError(f"{name}: missing hyperparameters {', '.join(missing)}; valid: {', '.join(valid)}")
+    return cls(**hyperparameters).validate()

@@ -18,9 +18,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robots.errors import InvalidValueError
+from robots.checks import as_int
+from robots.errors import InvalidValueError, UnknownNameError
 
-from .estimators import Update
+from .estimators import METHODS, Update
 from .policies import Policy, as_generator
 from .samples import Samples, check_rewards
 from .tasks import Task
@@ -40,6 +41,8 @@ class AskTell:
     """
 
     def __init__(self, method: Update, policy: Policy, seed=None) -> None:
+        if not isinstance(method, Update):
+            raise InvalidValueError(f"method: expected an Update (make_method(name, ...)), got {method!r}")
         method.check_policy(policy)
         self.method = method
         self.policy = policy
@@ -60,7 +63,7 @@ class AskTell:
 
     def tell(self, samples: Samples, rewards) -> Policy:
         """3.-5. Update the policy from the executed ``samples`` and their rewards (E, H)."""
-        rewards = check_rewards(samples, rewards)
+        rewards = check_rewards(samples, rewards, self.policy)
         n_new = samples.n_rollouts
         # 3. add the best earlier rollouts (importance sampling)
         if self._memory is not None:
@@ -115,8 +118,13 @@ def run(
         progress: called with the number of new rollouts after every update (e.g. tqdm.update).
         setup: (policy, update) instead of ``task.setup(method)``.
     """
-    if int(n_rollouts) < 1:
-        raise InvalidValueError(f"n_rollouts: expected >= 1, got {n_rollouts}")
+    n_rollouts = as_int(n_rollouts, "n_rollouts", low=1)
+    if not isinstance(task, Task):
+        raise InvalidValueError(f"task: expected a policy_search Task (make_task(name)), got {task!r}")
+    if setup is None and (not isinstance(method, str) or method not in METHODS):
+        raise UnknownNameError("method", method, METHODS)
+    if progress is not None and not callable(progress):
+        raise InvalidValueError(f"progress: expected a callable or None, got {progress!r}")
     start = time.perf_counter()
     policy, update = task.setup(method) if setup is None else setup
     loop = AskTell(update, policy, seed)

@@ -27,20 +27,25 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robots.checks import as_array, readonly
+from robots.checks import as_array, as_generator, as_int, as_real, readonly
 from robots.errors import InvalidValueError, ShapeError
 
+__all__ = ["GaussianLinearPolicy", "GaussianParameterPolicy", "Policy", "as_generator"]
 
-def as_generator(seed) -> np.random.Generator:
-    """``seed`` as a :class:`numpy.random.Generator`: a Generator is returned as is (so draws
-    continue its stream), anything else seeds a new one (``None``: fresh entropy)."""
-    return seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+
+def _theta(value) -> np.ndarray:
+    """Mean parameters as a read-only finite float64 vector, shape (n,) with n >= 1."""
+    theta = as_array(value, (None,), "theta")
+    if not theta.size:
+        raise ShapeError("theta: expected shape (n,) with n >= 1, got (0,)")
+    return readonly(theta)
 
 
 def _positive(value, shape, name: str) -> np.ndarray:
     """``value`` (a scalar broadcasts) as a read-only array of ``shape`` with every entry > 0."""
-    if np.ndim(value) == 0:
-        value = np.full(shape, value, dtype=float)
+    value = as_real(value, name)
+    if value.ndim == 0:
+        value = np.full(shape, float(value))
     arr = as_array(value, shape, name)
     if np.any(arr <= 0.0):
         raise InvalidValueError(f"{name}: expected values > 0, got min {arr.min():g}")
@@ -65,8 +70,7 @@ class GaussianLinearPolicy:
     exploration = "action"
 
     def __post_init__(self) -> None:
-        theta = np.asarray(self.theta, dtype=float)
-        object.__setattr__(self, "theta", readonly(as_array(theta, (theta.size,), "theta")))
+        object.__setattr__(self, "theta", _theta(self.theta))
         object.__setattr__(self, "sigma", float(_positive(self.sigma, (), "sigma")))
 
     @property
@@ -77,18 +81,30 @@ class GaussianLinearPolicy:
         """A copy with some fields changed (the policy itself is immutable)."""
         return dataclasses.replace(self, **changes)
 
+    def _features(self, features) -> np.ndarray:
+        phi = as_real(features, "features")
+        if phi.ndim < 2 or phi.shape[-2] != self.n_params:
+            raise ShapeError(f"features: expected shape (..., {self.n_params}, d), got {phi.shape}")
+        return phi
+
+    def _actions(self, phi: np.ndarray, actions) -> np.ndarray:
+        u = as_real(actions, "actions")
+        if u.shape != phi.shape[:-2] + phi.shape[-1:]:
+            raise ShapeError(f"actions: expected shape {phi.shape[:-2] + phi.shape[-1:]}, got {u.shape}")
+        return u
+
     def mean(self, features: np.ndarray) -> np.ndarray:
         """Mean action ``Phi^T theta``; features shape (..., n, d) -> shape (..., d)."""
-        return np.einsum("...nd,n->...d", features, self.theta)
+        return np.einsum("...nd,n->...d", self._features(features), self.theta)
 
     def sample_action(self, features: np.ndarray, rng) -> np.ndarray:
         """Draw ``u ~ N(Phi^T theta, sigma^2 I)``; features shape (..., n, d) -> (..., d)."""
         mu = self.mean(features)
-        return mu + self.sigma * as_generator(rng).standard_normal(mu.shape)
+        return mu + self.sigma * as_generator(rng, "rng").standard_normal(mu.shape)
 
     def log_prob(self, features: np.ndarray, actions: np.ndarray) -> np.ndarray:
         r"""``log N(u | Phi^T theta, sigma^2 I)`` per step; shapes (..., n, d), (..., d) -> (...)."""
-        err = actions - self.mean(features)
+        err = self._actions(self._features(features), actions) - self.mean(features)
         d = err.shape[-1]
         return -0.5 * np.sum(err**2, axis=-1) / self.sigma**2 - d * (np.log(self.sigma) + 0.5 * np.log(2 * np.pi))
 
@@ -97,8 +113,9 @@ class GaussianLinearPolicy:
 
         Shapes (..., n, d), (..., d) -> (..., n).
         """
-        err = actions - self.mean(features)
-        return np.einsum("...nd,...d->...n", features, err) / self.sigma**2
+        phi = self._features(features)
+        err = self._actions(phi, actions) - self.mean(phi)
+        return np.einsum("...nd,...d->...n", phi, err) / self.sigma**2
 
     def fisher(self, features: np.ndarray) -> np.ndarray:
         r"""Fisher matrix of the path distribution, ``sum_t Phi_t Phi_t^T / sigma^2``.
@@ -107,6 +124,7 @@ class GaussianLinearPolicy:
         the per-path Fisher, shape (n, n). This is ``F = grad^2 D(p_theta || p_theta')`` of the
         seed's eq. (10); dynamics terms drop out because they do not depend on ``theta``.
         """
+        features = as_real(features, "features")
         if features.ndim != 4 or features.shape[2] != self.n_params:
             raise ShapeError(f"features: expected shape (E, H, {self.n_params}, d), got {features.shape}")
         return np.einsum("ehnd,ehmd->nm", features, features) / (features.shape[0] * self.sigma**2)
@@ -126,8 +144,7 @@ class GaussianParameterPolicy:
     exploration = "parameter"
 
     def __post_init__(self) -> None:
-        theta = np.asarray(self.theta, dtype=float)
-        theta = readonly(as_array(theta, (theta.size,), "theta"))
+        theta = _theta(self.theta)
         object.__setattr__(self, "theta", theta)
         object.__setattr__(self, "variance", _positive(self.variance, theta.shape, "variance"))
 
@@ -141,17 +158,23 @@ class GaussianParameterPolicy:
 
     def sample_params(self, n_rollouts: int, rng) -> np.ndarray:
         """Draw ``n_rollouts`` parameter vectors, shape (n_rollouts, n)."""
-        eps = as_generator(rng).standard_normal((int(n_rollouts), self.n_params))
+        eps = as_generator(rng, "rng").standard_normal((as_int(n_rollouts, "n_rollouts", low=0), self.n_params))
         return self.theta + eps * np.sqrt(self.variance)
+
+    def _params(self, params) -> np.ndarray:
+        p = as_real(params, "params")
+        if p.ndim not in (1, 2) or p.shape[-1] != self.n_params:
+            raise ShapeError(f"params: expected shape (E, {self.n_params}), got {p.shape}")
+        return p
 
     def log_prob(self, params: np.ndarray) -> np.ndarray:
         """``log N(theta_e | theta, diag(variance))``; shape (E, n) -> (E,)."""
-        err = params - self.theta
+        err = self._params(params) - self.theta
         return -0.5 * np.sum(err**2 / self.variance + np.log(2 * np.pi * self.variance), axis=-1)
 
     def score(self, params: np.ndarray) -> np.ndarray:
         """``grad_theta log N(theta_e | theta, diag(variance)) = (theta_e - theta) / variance``, (E, n)."""
-        return (params - self.theta) / self.variance
+        return (self._params(params) - self.theta) / self.variance
 
     def fisher(self) -> np.ndarray:
         """Fisher matrix with respect to the mean, ``diag(1 / variance)``, shape (n, n)."""

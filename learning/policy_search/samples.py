@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from robots.checks import as_array, as_real
 from robots.errors import InvalidValueError, ShapeError
 
 from .policies import Policy
@@ -32,6 +33,24 @@ class Samples:
     variance: np.ndarray | None = None
     features: np.ndarray | None = None
     actions: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        """Real, finite arrays of consistent shapes (ShapeError / NonFiniteError otherwise)."""
+        params = as_array(self.params, (None, None), "samples.params")
+        e, n = params.shape
+        object.__setattr__(self, "params", params)
+        if self.variance is not None:
+            variance = as_array(self.variance, (e, n), "samples.variance")
+            if np.any(variance <= 0):
+                raise InvalidValueError("samples.variance: expected values > 0")
+            object.__setattr__(self, "variance", variance)
+        if (self.features is None) != (self.actions is None):
+            raise InvalidValueError("samples: features and actions come together (per-step exploration) or not at all")
+        if self.features is not None:
+            features = as_array(self.features, (e, None, n, None), "samples.features")
+            _, h, _, d = features.shape
+            object.__setattr__(self, "features", features)
+            object.__setattr__(self, "actions", as_array(self.actions, (e, h, d), "samples.actions"))
 
     @property
     def n_rollouts(self) -> int:
@@ -58,9 +77,16 @@ class Samples:
         )
 
 
-def check_rewards(samples: Samples, rewards) -> np.ndarray:
-    """``rewards`` as a finite float array of shape (E, H) matching ``samples``."""
-    r = np.asarray(rewards, dtype=float)
+def check_rewards(samples: Samples, rewards, policy: Policy | None = None) -> np.ndarray:
+    """``rewards`` as a finite float array of shape (E, H) matching ``samples`` (a
+    :class:`Samples` with ``policy.n_params`` parameters, when ``policy`` is given)."""
+    if not isinstance(samples, Samples):
+        raise InvalidValueError(f"samples: expected a Samples, got {type(samples).__name__}")
+    if policy is not None and samples.params.shape[1] != policy.n_params:
+        raise ShapeError(
+            f"samples.params: expected shape (E, {policy.n_params}) for this policy, got {samples.params.shape}"
+        )
+    r = as_real(rewards, "rewards")
     if r.ndim == 1:
         r = r[:, None]
     if r.ndim != 2 or r.shape[0] != samples.n_rollouts:

@@ -16,12 +16,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import optimize
 
-from robots.checks import as_array
-from robots.errors import UnknownNameError
+from robots.checks import as_array, as_float, as_generator, as_int, as_real
+from robots.errors import InvalidValueError, ShapeError, UnknownNameError
 
-from .dmp import DMP, Trajectory
+from .dmp import DMP, Trajectory, n_steps_of
 from .estimators import ENAC, ERWR, METHODS, FiniteDifference, PoWER, Update, make_method
-from .policies import GaussianLinearPolicy, GaussianParameterPolicy, Policy, as_generator
+from .policies import GaussianLinearPolicy, GaussianParameterPolicy, Policy
 from .samples import Samples
 
 
@@ -100,6 +100,20 @@ class Task(ABC):
         """Starting policy (mean ``theta0``) and configured update for ``method`` (of :data:`METHODS`)."""
         return configure(method, self.theta0, self.settings)
 
+    def check_execute(self, policy, params) -> np.ndarray:
+        """``params`` as a finite float array of shape (E, n_params), E >= 1, for a policy of
+        this task (the checks of :meth:`execute`)."""
+        if not isinstance(policy, (GaussianLinearPolicy, GaussianParameterPolicy)):
+            raise InvalidValueError(f"policy: expected a Gaussian policy, got {type(policy).__name__}")
+        if policy.n_params != self.n_params:
+            raise ShapeError(
+                f"policy.theta: expected shape ({self.n_params},) for task {self.name}, got ({policy.n_params},)"
+            )
+        params = as_array(params, (None, self.n_params), "params")
+        if not len(params):
+            raise ShapeError(f"params: expected shape (E, {self.n_params}) with E >= 1, got {params.shape}")
+        return params
+
 
 def _block_features(basis: np.ndarray, scale: np.ndarray) -> np.ndarray:
     """Per-DoF block features ``Phi[dof*n + i, dof] = s_dof * basis_i``.
@@ -130,8 +144,15 @@ class PrimitiveTask(Task):
     theta0: np.ndarray = field(default_factory=lambda: np.zeros(10))
 
     def __post_init__(self) -> None:
-        self.horizon = int(round(self.duration / self.dt))
-        self.n_params = self.dmp.n_dofs * self.dmp.n_bases
+        if not isinstance(self.dmp, DMP):
+            raise InvalidValueError(f"dmp: expected a DMP, got {self.dmp!r}")
+        d, n = self.dmp.dims
+        self.duration = as_float(self.duration, "duration", low=0.0, low_open=True, unit=" [s]")
+        self.dt = as_float(self.dt, "dt", low=0.0, low_open=True, unit=" [s]")
+        self.horizon = n_steps_of(self.duration, self.dt)
+        self.n_params = d * n
+        self.y0, self.goal = as_array(self.y0, (d,), "y0"), as_array(self.goal, (d,), "goal")
+        self.theta0 = as_array(self.theta0, (self.n_params,), "theta0")
         self._responses = None
 
     def _weights(self, params: np.ndarray) -> np.ndarray:
@@ -173,13 +194,13 @@ class PrimitiveTask(Task):
         """Per-step rewards (E, H) of integrated trajectories (all >= 0)."""
 
     def execute(self, policy, params, rng, positive=False):
-        params = np.asarray(params, dtype=float)
+        params = self.check_execute(policy, params)
         if policy.exploration == "parameter":
             traj = self.trajectories(params)
             samples = Samples(params=params, variance=np.broadcast_to(policy.variance, params.shape).copy())
             return samples, self.rewards(traj)
         n_roll, d = len(params), self.dmp.n_dofs
-        noise = policy.sigma * as_generator(rng).standard_normal((n_roll, self.horizon, d))
+        noise = policy.sigma * as_generator(rng, "rng").standard_normal((n_roll, self.horizon, d))
         traj = self.trajectories(params, noise)
         phi = _block_features(self.dmp.basis(traj.x[: self.horizon]), traj.scale[:, : self.horizon])
         return Samples(params=params, features=phi, actions=traj.forcing[:, : self.horizon]), self.rewards(traj)
@@ -233,6 +254,11 @@ class ViaPointTask(PrimitiveTask):
                                   power_variance=400.0)  # fmt: skip
 
     def __post_init__(self) -> None:
+        self.via_point = as_array(self.via_point, (2,), "via_point")
+        self.alpha = as_float(self.alpha, "alpha", low=0.0, low_open=True, unit=" [1/m^2]")
+        self.via_time = as_float(self.via_time, "via_time", low=0.0, low_open=True, high=self.duration, unit=" [s]")
+        if int(round(self.via_time / as_float(self.dt, "dt", low=0.0, low_open=True))) < 1:
+            raise InvalidValueError(f"via_time: expected at least one step dt = {self.dt} s, got {self.via_time} s")
         self.dmp = DMP(n_dofs=2, n_bases=10)
         self.y0, self.goal = np.zeros(2), np.ones(2)
         demo = minimum_jerk(self.y0, self.goal, self.duration, self.dt)
@@ -292,14 +318,20 @@ class LQRTask(Task):
     name: str = "lqr"
 
     def __post_init__(self) -> None:
-        self.A, self.B = np.atleast_2d(self.A).astype(float), np.atleast_2d(self.B).astype(float)
-        self.Q, self.R = np.atleast_2d(self.Q).astype(float), np.atleast_2d(self.R).astype(float)
-        self.k, self.m = self.B.shape
-        self.mu0 = np.atleast_1d(np.asarray(self.mu0, dtype=float))
-        self.S0 = np.atleast_2d(self.S0).astype(float)
+        self.B = _matrix(self.B, (None, None), "B")
+        self.k, self.m = k, m = self.B.shape
+        self.A = _matrix(self.A, (k, k), "A")
+        self.Q = _psd(_matrix(self.Q, (k, k), "Q"), "Q", strict=False)
+        self.R = _psd(_matrix(self.R, (m, m), "R"), "R", strict=False)
+        self.mu0 = as_array(np.atleast_1d(as_real(self.mu0, "mu0")), (k,), "mu0")
+        self.S0 = _psd(_matrix(self.S0, (k, k), "S0"), "S0", strict=True)
+        self.horizon = as_int(self.horizon, "horizon", low=1)
+        self.gamma = as_float(self.gamma, "gamma", low=0.0, high=1.0)
+        self.temperature = as_float(self.temperature, "temperature", low=0.0, low_open=True)
         self.n_params = self.k * self.m
-        if self.theta0 is None:
-            self.theta0 = np.zeros(self.n_params)
+        self.theta0 = (
+            np.zeros(self.n_params) if self.theta0 is None else as_array(self.theta0, (self.n_params,), "theta0")
+        )
 
     # -- closed forms ------------------------------------------------------------------------
     def _gain(self, theta) -> np.ndarray:
@@ -307,6 +339,7 @@ class LQRTask(Task):
 
     def moments(self, theta, sigma: float) -> np.ndarray:
         """Second moments ``S_t = E{x_t x_t^T}``, shape (H, k, k)."""
+        sigma = as_float(sigma, "sigma", low=0.0)
         a_k = self.A + self.B @ self._gain(theta)
         w = sigma**2 * self.B @ self.B.T
         s = np.empty((self.horizon, self.k, self.k))
@@ -339,6 +372,7 @@ class LQRTask(Task):
 
     def fisher(self, theta, sigma: float) -> np.ndarray:
         """Exact Fisher matrix of the path distribution, ``sum_t I_m kron S_t / sigma^2``, (n, n)."""
+        sigma = as_float(sigma, "sigma", low=0.0, low_open=True)
         return np.kron(np.eye(self.m), self.moments(theta, sigma).sum(axis=0)) / sigma**2
 
     def optimum(self) -> tuple[np.ndarray, float]:
@@ -354,8 +388,8 @@ class LQRTask(Task):
 
     # -- rollouts ----------------------------------------------------------------------------
     def execute(self, policy, params, rng, positive=False):
-        rng = as_generator(rng)
-        params = np.asarray(params, dtype=float)
+        rng = as_generator(rng, "rng")
+        params = self.check_execute(policy, params)
         n_roll = len(params)
         gains = params.reshape(n_roll, self.m, self.k)
         chol = np.linalg.cholesky(self.S0)
@@ -386,12 +420,29 @@ class LQRTask(Task):
         return self.expected_return(theta, 0.0)
 
 
+def _matrix(value, shape, name: str) -> np.ndarray:
+    """A real finite matrix of ``shape`` (a scalar or a vector is promoted, as ``atleast_2d``)."""
+    return as_array(np.atleast_2d(as_real(value, name)), shape, name)
+
+
+def _psd(M: np.ndarray, name: str, strict: bool) -> np.ndarray:
+    """``M`` if symmetric and positive (semi-)definite, else InvalidValueError."""
+    if not np.allclose(M, M.T, rtol=1e-10, atol=1e-12 * max(1.0, np.abs(M).max())):
+        raise InvalidValueError(f"{name}: expected a symmetric matrix")
+    low = np.linalg.eigvalsh(M).min()
+    if low <= 0 if strict else low < -1e-12 * max(1.0, np.abs(M).max()):
+        raise InvalidValueError(
+            f"{name}: expected a positive {'' if strict else 'semi-'}definite matrix, got min eigenvalue {low:g}"
+        )
+    return M
+
+
 TASKS = ("dmp1d", "viapoint", "lqr")
 
 
 def make_task(name: str) -> Task:
     """The benchmark task called ``name`` (one of :data:`TASKS`)."""
     classes = {"dmp1d": Dmp1dTask, "viapoint": ViaPointTask, "lqr": LQRTask}
-    if name not in classes:
+    if not isinstance(name, str) or name not in classes:
         raise UnknownNameError("task", name, TASKS)
     return classes[name]()

@@ -47,16 +47,17 @@ def _sines(rng, amplitude, f_min, f_max, n_sines, dim):
 class JointBabbling:
     """Joint-PID babbling (module docstring): ``n_sines`` sinusoids per joint, amplitudes uniform
     in [0, amplitude] rad (divided by sqrt(n_sines)), frequencies in [f_min, f_max] Hz; gains
-    ``kp`` [N m/rad], ``kd`` [N m s/rad], ``ki`` [N m/(rad s)]; a linear window of ``ramp_s`` [s]
+    ``kp`` [N m/rad], ``kd`` [N m s/rad], ``ki`` [N m/(rad s)], scalars or per joint (a computed
+    arm's are stable by construction, :func:`robots.defaults.babbling_gains`); a linear window of ``ramp_s`` [s]
     ramps the excursion in and out so the arm starts and ends at rest near ``q_rest``."""
 
     amplitude: float = 0.15
     f_min: float = 0.05
     f_max: float = 0.4
     n_sines: int = 3
-    kp: float = 300.0
-    kd: float = 35.0
-    ki: float = 300.0
+    kp: float | tuple = 300.0
+    kd: float | tuple = 35.0
+    ki: float | tuple = 300.0
     ramp_s: float = 2.0
 
     def variant(self) -> JointBabbling:
@@ -77,6 +78,7 @@ class JointBabbler:
     def __init__(self, spec: JointBabbling, q_rest, duration_s, rng, dt) -> None:
         self.spec, self.q_rest, self.duration, self.dt = spec, q_rest, float(duration_s), float(dt)
         self.a, self.w, self.ph = _sines(rng, spec.amplitude, spec.f_min, spec.f_max, spec.n_sines, len(q_rest))
+        self.kp, self.kd, self.ki = (np.asarray(g, dtype=float) for g in (spec.kp, spec.kd, spec.ki))
         self.reset()
 
     def reset(self) -> None:
@@ -95,9 +97,8 @@ class JointBabbler:
     def __call__(self, snap, task=None, xdd_ref=None, u1=None, target=None) -> BabbleCommand:
         qb, qdb = self.target(self.steps * self.dt)
         self.steps += 1
-        s = self.spec
         self.e_int += (qb - snap.q) * self.dt
-        return BabbleCommand(s.kp * (qb - snap.q) + s.kd * (qdb - snap.v) + s.ki * self.e_int)
+        return BabbleCommand(self.kp * (qb - snap.q) + self.kd * (qdb - snap.v) + self.ki * self.e_int)
 
 
 @dataclasses.dataclass(frozen=True)

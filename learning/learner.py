@@ -61,6 +61,10 @@ OUTPUTS = ("torque", "velocity")
 FIELD_SPACES = ("q_qd", "q")
 EXPLORATIONS = ("shaped", "isotropic", "held")
 WEIGHTINGS = ("baseline", "literal", "projected", "velocity")
+class ObservationError(InvalidValueError):
+    """An observation that is no physical sample (non-physical acceleration): nothing is stored."""
+
+
 MAX_QACC = 1e6
 """Largest joint acceleration [rad/s^2] a relabelled sample may carry; beyond it ``observe``
 refuses the sample (1e6 rad/s^2 is a full turn in 3.5 ms from rest: no arm does that)."""
@@ -278,7 +282,7 @@ class TaskAcceleration:
         qacc = as_vector(qacc, learner.n, "qacc")  # NaN or inf: NonFiniteError, nothing stored
         peak = float(np.max(np.abs(qacc)))
         if peak > MAX_QACC:
-            raise InvalidValueError(
+            raise ObservationError(
                 f"qacc: expected a measured joint acceleration below {MAX_QACC:g} rad/s^2, got {peak:.3g}: "
                 "not a physical sample (a diverged simulation?); nothing was stored"
             )

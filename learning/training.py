@@ -21,6 +21,8 @@ import numpy as np
 
 from robots.errors import InvalidValueError, SimulationError
 
+from .learner import ObservationError
+
 DIVERGED_ERR_M = 0.2
 """Task error [m] beyond which an online run counts as diverged."""
 BABBLING, TRACKING = 0, 1
@@ -111,7 +113,11 @@ def train(
             hist.diverged_at = t if phase == TRACKING else 0.0
             break
         snap = robot.kinematics(sim.q, sim.v)
-        omega_sum += learner.observe(sim.qacc, snap, applied if clip_torques else None)
+        try:
+            omega_sum += learner.observe(sim.qacc, snap, applied if clip_torques else None)
+        except ObservationError:  # the arm blew up without a MuJoCo warning: diverged
+            hist.diverged_at = t if phase == TRACKING else 0.0
+            break
         if k % every == every - 1:
             hist.add(sim.time, phase, err, learner, omega_sum / every)
             omega_sum = 0.0

@@ -20,7 +20,10 @@ default reference, training region, tuned learner settings). Any other arm gets 
 * **reference**: a figure-eight around the home task point, its size from the arm's reach
   (a tenth of the distance from the first joint to the task point, 2 to 15 cm) in the
   vertical plane across the arm (the plane of the Panda's default figure-eight);
-* **region**: a box around the home task point of four times the reference's amplitudes.
+* **region**: a box around the home task point of four times the reference's amplitudes;
+* **learner**: the settings measured on the registered arm of the same kind of task
+  (``robots/generic.toml``: a spatial position task takes the Panda's, any other the planar
+  arm's), a joint-space babbler's gains scaled by the same stability rule (:func:`babbling_gains`).
 """
 
 from __future__ import annotations
@@ -192,13 +195,16 @@ def computed(robot, home=None, seed: int = 0) -> Defaults:
     reference = _reference_from_reach(robot, home, snap.x)
     size = np.full(robot.m, 4.0 * reference.a)
     region = RegionSpec(readonly(snap.x.copy()), readonly(size), 1.0, 5.0)
+    learner = generic_learner(robot)
+    if learner.get("osc", {}).get("schedule", {}).get("babbler", "joint") == "joint":
+        learner["osc"]["babbling"] = babbling_gains(robot, home, seed)
     return Defaults(
         home,
         Posture(readonly(kp), readonly(kd)),
         TASK_GAINS,
         reference,
         region,
-        {},
+        learner,
         "computed from the model",
         posture_stability(robot, kp, kd, seed=seed),
     )
@@ -224,26 +230,52 @@ def posture_stability(robot, kp, kd, dt: float = CONTROL_DT, seed: int = 0, home
     return {"damping": a, "stiffness": b, "dt": dt}
 
 
-def stable_posture_gains(robot, home, dt: float = CONTROL_DT, seed: int = 0):
-    """Posture gains ``(kp, kd)`` [N m/rad], [N m s/rad], shape (n,) each, stable under Euler
-    at ``dt`` with the margins of the module docstring, for the full M.
+def stable_posture_gains(robot, home, dt: float = CONTROL_DT, seed: int = 0, kp=POSTURE_KP, kd=POSTURE_KD):
+    """Joint PD gains ``(kp, kd)`` [N m/rad], [N m s/rad], shape (n,) each, at most the targets
+    ``kp``, ``kd`` and stable under Euler at ``dt`` with the margins of the module docstring,
+    for the full M (the posture's; also a joint-space babbler's).
 
-    Per joint, ``kd_i = min(POSTURE_KD, DAMPING_MARGIN m_i / dt)`` with ``m_i = 1 / (M^-1)_ii``
-    the joint's inertia with the other joints free (the smallest it can feel); then both gains
-    are scaled down (each by its own margin) until the margins hold with the full M at every
+    Per joint, ``kd_i = min(kd, DAMPING_MARGIN m_i / dt)`` with ``m_i = 1 / (M^-1)_ii`` the
+    joint's inertia with the other joints free (the smallest it can feel); then both gains are
+    scaled down (each by its own margin) until the margins hold with the full M at every
     checked state.
     """
     states = list(_states(robot, home, seed))
     m_eff = np.min([1.0 / np.diag(robot.kinematics(q).Minv) for q in states], axis=0)
-    kd = np.minimum(POSTURE_KD, DAMPING_MARGIN * m_eff / dt)
-    kp = np.minimum(POSTURE_KP, STIFFNESS_MARGIN * m_eff / dt**2)
+    kd = np.minimum(kd, DAMPING_MARGIN * m_eff / dt)
+    kp = np.minimum(kp, STIFFNESS_MARGIN * m_eff / dt**2)
     for _ in range(20):
         s = posture_stability(robot, kp, kd, dt, seed, home)
         if s["damping"] <= DAMPING_MARGIN and s["stiffness"] <= STIFFNESS_MARGIN:
             return kp, kd
         kd = kd * min(1.0, 0.99 * DAMPING_MARGIN / s["damping"])
         kp = kp * min(1.0, 0.99 * STIFFNESS_MARGIN / s["stiffness"])
-    raise InvalidValueError(f"{robot.name}: no stable posture gains found (last check {s})")
+    raise InvalidValueError(f"{robot.name}: no stable joint gains found (last check {s})")
+
+
+BABBLE_GAINS = (300.0, 35.0, 300.0)
+"""Target gains ``kp`` [N m/rad], ``kd`` [N m s/rad], ``ki`` [N m/(rad s)] of a joint-space
+babbler (those tuned on the planar arm), before the stability scaling of a computed arm."""
+
+
+def babbling_gains(robot, home, seed: int = 0) -> dict:
+    """Joint-babbler gains for a computed arm: :func:`stable_posture_gains` with the targets of
+    :data:`BABBLE_GAINS`, the integral gain scaled with ``kp`` (the ratio ``ki / kp`` kept)."""
+    kp0, kd0, ki0 = BABBLE_GAINS
+    kp, kd = stable_posture_gains(robot, home, seed=seed, kp=kp0, kd=kd0)
+    return {"kp": tuple(kp.tolist()), "kd": tuple(kd.tolist()), "ki": tuple((kp * ki0 / kp0).tolist())}
+
+
+GENERIC = Path(__file__).resolve().parent / "generic.toml"
+
+
+def generic_learner(robot) -> dict:
+    """The learner tables of ``robots/generic.toml`` for ``robot``'s kind of task: ``spatial``
+    (a 3-D position task) or ``planar`` (any other), deep-copied."""
+    import copy
+
+    table = read_table(GENERIC)
+    return copy.deepcopy(table["spatial" if tuple(robot.task_rows) == (0, 1, 2) else "planar"])
 
 
 def singular_ratio(J) -> float:

@@ -172,7 +172,8 @@ def plan(robot, spec: Spec, urdf: dict | None = None) -> Plan:
             raise InvalidValueError("--null-amplitude: the resolved-velocity bootstrap has no null-space pull")
     consistency = tables.get("consistency", {}) if spec.consistency else {}
     settings = {k: v for k, v in consistency.items() if k not in BABBLING_FIELDS}
-    babbling_fields = {k: (tuple(v) if isinstance(v, list) else v) for k, v in consistency.items() if k in BABBLING_FIELDS}
+    babbling_fields = {**tables.get("babbling", {}), **{k: v for k, v in consistency.items() if k in BABBLING_FIELDS}}
+    babbling_fields = {k: (tuple(v) if isinstance(v, list) else v) for k, v in babbling_fields.items()}
     if spec.null_amplitude is not None:
         babbling_fields["null_amplitude"] = spec.null_amplitude
     overrides = {**settings, **spec.overrides}

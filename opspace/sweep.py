@@ -747,7 +747,8 @@ def table_text(agg: dict) -> str:
     for grp in agg["groups"]:
         params = ", ".join(f"{k}={v}" for k, v in grp["params"].items()) or "(no varied option)"
         lines.append("")
-        lines.append(f"{params}: {grp['n_ok']} ok, seeds {grp['seeds']}")
+        seeds = "no seed axis" if all(x is None for x in grp["seeds"]) else f"seeds {grp['seeds']}"
+        lines.append(f"{params}: {grp['n_ok']} ok, {seeds}")
         for f in grp["failed"]:
             lines.append(f"  FAILED seed {f['seed']}: {f['error']}")
         if not grp["figures"]:

@@ -93,6 +93,7 @@ def test_bad_command_lines_raise_clear_errors(capsys):
         (["sweep", "policy-search", "--vary", "method=power,,erwr"], "none empty"),
         (["sweep", "policy-search", "--seeds", "3-1"], "seeds: expected"),
         (["sweep", "track", "--robot", "planar3,nope"], "invalid choice: 'nope'"),
+        (["sweep", "learn", "--seeds", "0-1", "--minutes", "1"], "arguments go after `--`"),
         (["sweep", "--backend", "ray", "--config", "/nonexistent/grid.toml"], "no such sweep file"),
     ]:
         assert cli.main(argv) == 2, argv

@@ -76,7 +76,14 @@ def _parse(args) -> argparse.Namespace:
         rest, fixed = rest[:cut], rest[cut + 1 :]
     p = argparse.ArgumentParser(prog=f"opspace sweep {command or ''}".strip())
     _grid_options(p)
-    ns = p.parse_args(rest, namespace=argparse.Namespace(**{k: v for k, v in vars(args).items() if k != "rest"}))
+    ns, unknown = p.parse_known_args(rest, argparse.Namespace(**{k: v for k, v in vars(args).items() if k != "rest"}))
+    if unknown:
+        from opspace.sweep import SweepError
+
+        raise SweepError(
+            f"not a sweep option: {' '.join(unknown)}; the subcommand's own arguments go after `--`, "
+            f"e.g. opspace sweep {command or 'learn'} --seeds 0-4 -- {' '.join(unknown)}"
+        )
     ns.command, ns.fixed = command, fixed
     return ns
 

@@ -12,12 +12,13 @@ subcommand through its command line (rather than a Python API) keeps a sweep wor
 experiments' code changes underneath it.
 
 Seeds. For replicate ``s`` of the seed axis the job gets ``--seed`` equal to the first word of
-``numpy.random.SeedSequence(sweep_seed, spawn_key=(s,))`` (O'Neill 2014, PCG; NumPy's seeding
-scheme), shifted to 31 bits. It depends on the sweep seed and the replicate only -- never on the
-worker, the backend or the order jobs finish in -- so every backend and worker count gives the
-same per-job results. All jobs of one replicate share its seed (common random numbers: metrics
-compared on one seed differ by the metric, not by the noise), and derived seeds are far apart,
-so a command that uses ``seed + 1`` for a second learner never reuses another replicate's seed.
+``numpy.random.SeedSequence(sweep_seed, spawn_key=(s,))`` (NumPy's entropy-mixing seeder, after
+M. E. O'Neill's seed_seq design, 2015), shifted to 31 bits. It depends on the sweep seed and the
+replicate only -- never on the worker, the backend or the order jobs finish in -- so every
+backend and worker count gives the same per-job results. All jobs of one replicate share its
+seed (common random numbers: metrics compared on one seed differ by the metric, not by the
+noise), and derived seeds are far apart, so a command that uses ``seed + 1`` for a second
+learner never reuses another replicate's seed.
 
 Results. Each finished job is written atomically to ``<out>/<key>.json`` (``key``: a hash of the
 job's full argument list) with the hash of the code it ran (:func:`code_version`), so an

@@ -20,7 +20,8 @@ default reference, training region, tuned learner settings). Any other arm gets 
 * **reference**: a figure-eight around the home task point, its size from the arm's reach
   (a tenth of the distance from the first joint to the task point, 2 to 15 cm) in the
   vertical plane across the arm (the plane of the Panda's default figure-eight);
-* **region**: a box around the home task point of four times the reference's amplitudes;
+* **region**: a box around the home task point of four times the reference's amplitude, with
+  speed and acceleration caps :data:`REGION_CAP_MARGIN` times the reference's peaks;
 * **learner**: the settings measured on the registered arm of the same kind of task
   (``robots/generic.toml``: a spatial position task takes the Panda's, any other the planar
   arm's), a joint-space babbler's gains scaled by the same stability rule (:func:`babbling_gains`).
@@ -29,6 +30,7 @@ default reference, training region, tuned learner settings). Any other arm gets 
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 import warnings
 from collections.abc import Mapping
@@ -54,6 +56,8 @@ SINGULAR_RATIO = 0.05
 POSTURE_KP, POSTURE_KD = 25.0, 10.0
 """Target posture gains [N m/rad], [N m s/rad] before the stability scaling (those of the
 registered arms)."""
+REGION_CAP_MARGIN = 1.5
+"""A computed region's speed and acceleration caps, in multiples of the default figure-eight's peaks."""
 TASK_GAINS = (100.0, 20.0)
 """Task PD ``kp`` [1/s^2], ``kd`` [1/s]: omega_n = 10 rad/s, zeta = 1."""
 
@@ -194,7 +198,11 @@ def computed(robot, home=None, seed: int = 0) -> Defaults:
     snap = robot.kinematics(home)
     reference = _reference_from_reach(robot, home, snap.x)
     size = np.full(robot.m, 4.0 * reference.a)
-    region = RegionSpec(readonly(snap.x.copy()), readonly(size), 1.0, 5.0)
+    # caps REGION_CAP_MARGIN x the default figure-eight's peaks (w = 2 pi / T): |xd| <= w sqrt(a^2 + 4 b^2),
+    # |xdd| <= w^2 sqrt(a^2 + 16 b^2)
+    w, a, b = 2 * math.pi / reference.period, reference.a, reference.b
+    speed, accel = w * math.hypot(a, 2 * b), w * w * math.hypot(a, 4 * b)
+    region = RegionSpec(readonly(snap.x.copy()), readonly(size), REGION_CAP_MARGIN * speed, REGION_CAP_MARGIN * accel)
     learner = generic_learner(robot)
     if learner.get("osc", {}).get("schedule", {}).get("babbler", "joint") == "joint":
         learner["osc"]["babbling"] = babbling_gains(robot, home, seed)

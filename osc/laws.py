@@ -299,9 +299,10 @@ def khatib_classical(snap, xdd_ref, tau0=None, A=None, Adot_v=None) -> np.ndarra
     finite(Lam_inv, "J M^-1 J^T (A holds NaN or inf)")
     evals = _syev(Lam_inv, 0)[0]
     if not evals[0] > KHATIB_RCOND * evals[-1]:
+        ratio = evals[0] / evals[-1] if evals[-1] > 0 else 0.0
         raise InvalidValueError(
             f"khatib_classical: singular task at q = {np.round(snap.q, 4).tolist()}: eigenvalue ratio of "
-            f"Lambda^-1 = J M^-1 J^T is {evals[0] / evals[-1]:.3g}, expected > {KHATIB_RCOND:g}; "
+            f"Lambda^-1 = J M^-1 J^T is {ratio:.3g}, expected > {KHATIB_RCOND:g}; "
             f"pointwise_optimal(snap, xdd_ref, 'khatib') damps there"
         )
     Lam = np.linalg.inv(Lam_inv)

@@ -94,8 +94,17 @@ def reference_acceleration(target: Target, x, xd, gains: Gains = DEFAULT_GAINS) 
         xd = as_vector(xd, len(x), "xd")
     x_d, xd_d, xdd_d = checked_target(target, len(x))
     if type(gains) is not Gains:
-        gains = Gains(*gains)
+        gains = _gains(gains)
     return xdd_d + gains.kd * (xd_d - xd) + gains.kp * (x_d - x)
+
+
+def _gains(gains) -> Gains:
+    """A pair ``(kp, kd)`` as :class:`Gains`, or InvalidValueError."""
+    try:
+        kp, kd = gains
+    except (TypeError, ValueError) as exc:
+        raise InvalidValueError(f"gains: expected Gains(kp, kd) or a pair (kp, kd), got {gains!r}") from exc
+    return Gains(kp, kd)
 
 
 def _time(t) -> float:

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robots.checks import as_array, as_generator, as_int, as_real, readonly
+from robots.checks import as_array, as_generator, as_int, as_real, finite, readonly
 from robots.errors import InvalidValueError, ShapeError
 
 __all__ = ["GaussianLinearPolicy", "GaussianParameterPolicy", "Policy", "as_generator"]
@@ -85,13 +85,13 @@ class GaussianLinearPolicy:
         phi = as_real(features, "features")
         if phi.ndim < 2 or phi.shape[-2] != self.n_params:
             raise ShapeError(f"features: expected shape (..., {self.n_params}, d), got {phi.shape}")
-        return phi
+        return finite(phi, "features")
 
     def _actions(self, phi: np.ndarray, actions) -> np.ndarray:
         u = as_real(actions, "actions")
         if u.shape != phi.shape[:-2] + phi.shape[-1:]:
             raise ShapeError(f"actions: expected shape {phi.shape[:-2] + phi.shape[-1:]}, got {u.shape}")
-        return u
+        return finite(u, "actions")
 
     def mean(self, features: np.ndarray) -> np.ndarray:
         """Mean action ``Phi^T theta``; features shape (..., n, d) -> shape (..., d)."""
@@ -124,7 +124,7 @@ class GaussianLinearPolicy:
         the per-path Fisher, shape (n, n). This is ``F = grad^2 D(p_theta || p_theta')`` of the
         seed's eq. (10); dynamics terms drop out because they do not depend on ``theta``.
         """
-        features = as_real(features, "features")
+        features = finite(as_real(features, "features"), "features")
         if features.ndim != 4 or features.shape[2] != self.n_params:
             raise ShapeError(f"features: expected shape (E, H, {self.n_params}, d), got {features.shape}")
         return np.einsum("ehnd,ehmd->nm", features, features) / (features.shape[0] * self.sigma**2)
@@ -165,7 +165,7 @@ class GaussianParameterPolicy:
         p = as_real(params, "params")
         if p.ndim not in (1, 2) or p.shape[-1] != self.n_params:
             raise ShapeError(f"params: expected shape (E, {self.n_params}), got {p.shape}")
-        return p
+        return finite(p, "params")
 
     def log_prob(self, params: np.ndarray) -> np.ndarray:
         """``log N(theta_e | theta, diag(variance))``; shape (E, n) -> (E,)."""

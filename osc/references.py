@@ -89,9 +89,29 @@ def reference_acceleration(target: Target, x, xd, gains: Gains = DEFAULT_GAINS) 
     Raises:
         ShapeError: a target, ``x`` or ``xd`` of another shape than (m,), ``m = len(x)``.
     """
-    if type(x) is not np.ndarray or x.ndim != 1 or x.dtype is not _F64 or not _is_vector(xd, len(x)):
-        x = as_array(x, (None,), "x")
-        xd = as_vector(xd, len(x), "xd")
+    # the 1 kHz path: attribute tests inline (a function call per array cost as much as the sum)
+    nd, f64 = np.ndarray, _F64
+    if type(target) is Target and type(x) is nd and type(xd) is nd and type(gains) is Gains:
+        x_d, xd_d, xdd_d = target
+        shape = x.shape
+        if (
+            len(shape) == 1
+            and x.dtype is f64
+            and xd.dtype is f64
+            and xd.shape == shape
+            and type(x_d) is nd
+            and type(xd_d) is nd
+            and type(xdd_d) is nd
+            and x_d.shape == shape
+            and xd_d.shape == shape
+            and xdd_d.shape == shape
+            and x_d.dtype is f64
+            and xd_d.dtype is f64
+            and xdd_d.dtype is f64
+        ):
+            return xdd_d + gains.kd * (xd_d - xd) + gains.kp * (x_d - x)
+    x = as_array(x, (None,), "x")
+    xd = as_vector(xd, len(x), "xd")
     x_d, xd_d, xdd_d = checked_target(target, len(x))
     if type(gains) is not Gains:
         gains = _gains(gains)

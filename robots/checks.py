@@ -9,12 +9,13 @@ argument, says what was expected and what came.
 
 from __future__ import annotations
 
+import inspect
 import math
 import numbers
 
 import numpy as np
 
-from .errors import InvalidValueError, NonFiniteError, ShapeError
+from .errors import InvalidValueError, NonFiniteError, ShapeError, UnknownNameError
 
 _REAL_KINDS = "biuf"
 """numpy ``dtype.kind`` letters accepted as real (the same as :data:`robots.files.KINDS`)."""
@@ -190,6 +191,21 @@ def as_generator(seed, name: str = "seed") -> np.random.Generator:
         raise InvalidValueError(
             f"{name}: expected None, an integer >= 0 or a numpy Generator, got {seed!r} ({exc})"
         ) from exc
+
+
+def check_options(fn, options: dict, kind: str, skip: tuple[str, ...] = ("self",)) -> None:
+    """Raise :class:`UnknownNameError` for a keyword of ``options`` that ``fn`` does not take
+    (the valid ones listed) and :class:`InvalidValueError` for a required one that is missing,
+    before ``fn(**options)`` would raise a bare TypeError. ``kind`` names what the options are
+    (``"hyperparameter of power"``); ``skip`` are parameters the caller passes itself."""
+    params = inspect.signature(fn).parameters
+    valid = [p for p, par in params.items() if p not in skip and par.kind not in (par.VAR_POSITIONAL, par.VAR_KEYWORD)]
+    for key in options:
+        if key not in valid:
+            raise UnknownNameError(kind, key, valid)
+    missing = [p for p in valid if params[p].default is inspect.Parameter.empty and p not in options]
+    if missing:
+        raise InvalidValueError(f"{kind}: missing {', '.join(missing)}; valid: {', '.join(valid)}")
 
 
 def readonly(arr: np.ndarray) -> np.ndarray:

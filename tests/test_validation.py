@@ -173,7 +173,7 @@ CASES = [
         "make_method missing learning_rate",
         lambda: ps.make_method("enac", batch_size=5),
         InvalidValueError,
-        "missing hyperparameters learning_rate",
+        "hyperparameters of enac: missing learning_rate",
     ),
     (
         "make_method batch_size=0",

@@ -32,12 +32,11 @@ in place, an update returns a new policy.
 
 from __future__ import annotations
 
-import inspect
 from abc import ABC, abstractmethod
 
 import numpy as np
 
-from robots.checks import as_flag, as_float, as_int
+from robots.checks import as_flag, as_float, as_int, check_options
 from robots.errors import InvalidValueError, UnknownNameError
 
 from ..rwr import weighted_least_squares, weighted_mean
@@ -371,12 +370,5 @@ def make_method(name: str, **hyperparameters) -> Update:
     if not isinstance(name, str) or name not in CLASSES:
         raise UnknownNameError("method", name, METHODS)
     cls = CLASSES[name]
-    params = inspect.signature(cls.__init__).parameters
-    valid = [p for p in params if p != "self"]
-    for key in hyperparameters:
-        if key not in valid:
-            raise UnknownNameError(f"hyperparameter of {name}", key, valid)
-    missing = [p for p in valid if params[p].default is inspect.Parameter.empty and p not in hyperparameters]
-    if missing:
-        raise InvalidValueError(f"{name}: missing hyperparameters {', '.join(missing)}; valid: {', '.join(valid)}")
+    check_options(cls.__init__, hyperparameters, f"hyperparameters of {name}")
     return cls(**hyperparameters).validate()

@@ -13,6 +13,7 @@ import json
 import os
 import sys
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +28,9 @@ COMPARISON = {
 }
 """The benchmark: per task the rollout budget and the seeds of each method."""
 _PANDA_URDF = "panda_description/urdf/panda.urdf"
+_GL_AT_START = os.environ.get("MUJOCO_GL", "").lower()
+"""MuJoCo picks its OpenGL backend when it is first imported: only an off-screen backend chosen
+before then can render in this process (a failed GLFW attempt may abort it outright)."""
 
 
 def make_task(name: str, robot=None):
@@ -199,8 +203,8 @@ def record_video(task, theta, path, fps: int = 30, width: int = 480, height: int
     """Run the mean policy ``theta`` once and write the video (GIF, or MP4 with imageio) to
     ``path``, the Panda drawn with its STL meshes; returns the rollout's outcome.
 
-    Rendering needs ``MUJOCO_GL=egl`` before ``mujoco`` is imported; if this process has no
-    context, the frames are rendered in a fresh process started with it."""
+    Rendering needs ``MUJOCO_GL=egl`` (or ``osmesa``) before ``mujoco`` is imported; if this
+    process did not start with it, the frames are rendered in a fresh process started with it."""
     import multiprocessing
 
     import robots
@@ -212,12 +216,15 @@ def record_video(task, theta, path, fps: int = 30, width: int = 480, height: int
     urdf = robots.example_robot_data_urdf(_PANDA_URDF)
     xml = with_meshes(task.robot, task.scene_mjcf(), urdf)
     job = (xml, rec.qpos, rec.t, str(path), fps, width, height)
-    try:
+    if _GL_AT_START in ("egl", "osmesa"):
         _render(*job)
-    except SimulationError:
-        os.environ["MUJOCO_GL"] = "egl"  # inherited by the spawned process only
+        return outcome
+    os.environ["MUJOCO_GL"] = "egl"  # read by the spawned process's first import of mujoco
+    try:
         with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
             pool.submit(_render, *job).result()
+    except BrokenProcessPool as exc:
+        raise SimulationError(f"the rendering process died ({exc}); is EGL available (MUJOCO_GL=egl)?") from exc
     return outcome
 
 

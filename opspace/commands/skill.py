@@ -3,7 +3,6 @@ start with one method of the policy-search family; JSON report, learning curve, 
 
 from __future__ import annotations
 
-import os
 import sys
 
 from learning.policy_search import METHODS
@@ -50,7 +49,6 @@ def run(args) -> int:
         plot_curves({args.method: [curve]}, args.plot, title=f"{args.task}, seed {args.seed}")
     for path, theta, key in ((args.video_start, task.theta0, "video_start"), (args.video, curve.theta, "video")):
         if path:
-            os.environ.setdefault("MUJOCO_GL", "egl")
             outcome = record_video(task, theta, path)
             report[key] = {"file": path, "success": task.success(outcome), "return": outcome.ret}
     if args.json:

@@ -199,32 +199,38 @@ def _render(model_xml: str, qpos, t, path, fps, width, height) -> int:
     return record(path, mujoco.MjModel.from_xml_string(model_xml), qpos, t, fps=fps, width=width, height=height)
 
 
-def record_video(task, theta, path, fps: int = 30, width: int = 480, height: int = 360):
-    """Run the mean policy ``theta`` once and write the video (GIF, or MP4 with imageio) to
-    ``path``, the Panda drawn with its STL meshes; returns the rollout's outcome.
-
-    Rendering needs ``MUJOCO_GL=egl`` (or ``osmesa``) before ``mujoco`` is imported; if this
-    process did not start with it, the frames are rendered in a fresh process started with it."""
+def render_video(xml: str, qpos, t, path, fps: int = 30, width: int = 480, height: int = 360) -> None:
+    """Write the video of ``qpos`` (K, nq) at times ``t`` [s], (K,), of the MJCF ``xml`` to
+    ``path`` (.gif, or .mp4 with imageio): :func:`robots.render.record`, in this process if it
+    started with ``MUJOCO_GL=egl`` (or ``osmesa``), otherwise in a fresh process started with it
+    (``opspace track --video`` and ``opspace learn --video`` can call this with
+    ``robots.render.with_meshes(robot, robot.mjcf, urdf)`` and their log's ``q`` and ``t``)."""
     import multiprocessing
 
-    import robots
     from robots.errors import SimulationError
-    from robots.render import with_meshes
 
-    traj = task.integrate(np.asarray(theta, dtype=float)[None])
-    rec, outcome = task.run_record(task.references(traj)[0])
-    urdf = robots.example_robot_data_urdf(_PANDA_URDF)
-    xml = with_meshes(task.robot, task.scene_mjcf(), urdf)
-    job = (xml, rec.qpos, rec.t, str(path), fps, width, height)
+    job = (xml, np.asarray(qpos), np.asarray(t), str(path), fps, width, height)
     if _GL_AT_START in ("egl", "osmesa"):
         _render(*job)
-        return outcome
+        return
     os.environ["MUJOCO_GL"] = "egl"  # read by the spawned process's first import of mujoco
     try:
         with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
             pool.submit(_render, *job).result()
     except BrokenProcessPool as exc:
         raise SimulationError(f"the rendering process died ({exc}); is EGL available (MUJOCO_GL=egl)?") from exc
+
+
+def record_video(task, theta, path, fps: int = 30, width: int = 480, height: int = 360):
+    """Run the mean policy ``theta`` once and write its video (:func:`render_video`), the Panda
+    drawn with its STL meshes; returns the rollout's outcome."""
+    import robots
+    from robots.render import with_meshes
+
+    traj = task.integrate(np.asarray(theta, dtype=float)[None])
+    rec, outcome = task.run_record(task.references(traj)[0])
+    xml = with_meshes(task.robot, task.scene_mjcf(), robots.example_robot_data_urdf(_PANDA_URDF))
+    render_video(xml, rec.qpos, rec.t, path, fps, width, height)
     return outcome
 
 

@@ -55,7 +55,9 @@ class LearnedTorque:
 
     Args:
         learner: a torque :class:`~learning.learner.OnlineRWR`.
-        explore: the learner's behaviour while learning (exploration, allocation, no fallback).
+        explore: the learner's behaviour while learning (exploration, allocation); with a
+            fallback, unsupported states are driven by the fallback law (explored, and recorded
+            as samples like babbling) instead of a field allocated from extrapolation.
         fallback: one of :data:`FALLBACKS`.
         w_min: support threshold [-] (default the fields' ``w_gen``).
     """
@@ -74,6 +76,12 @@ class LearnedTorque:
 
     def __call__(self, snap, task, xdd_ref, u1=None, target=None) -> LearnedCommand:
         if self.explore:
+            if self.fallback != "none":  # behaviour in new states: the fallback, explored and recorded
+                w = self.learner.support(snap)  # before act() would allocate a field here
+                if w < self.w_min:
+                    u = self._fallback(snap, task, xdd_ref, u1) + self.learner.explore(snap)
+                    self.learner.record(snap, u)
+                    return LearnedCommand(u, w, False, True)
             u = self.learner.act(snap, xdd_ref)
             w = self.learner.last_support
             return LearnedCommand(u, w, w >= self.w_min, False)
@@ -85,10 +93,12 @@ class LearnedTorque:
         if self.fallback == "none":
             return LearnedCommand(u, w, False, False)
         self.fallbacks += 1
+        return LearnedCommand(self._fallback(snap, task, xdd_ref, u1), w, False, True)
+
+    def _fallback(self, snap, task, xdd_ref, u1) -> np.ndarray:
         if self.fallback == "nominal":
-            return LearnedCommand(self._nominal(snap, task, xdd_ref, self.learner.posture(snap)).u, w, False, True)
-        u_post = self.learner.posture(snap) if u1 is None else u1
-        return LearnedCommand(np.asarray(u_post, dtype=float), w, False, True)
+            return self._nominal(snap, task, xdd_ref, self.learner.posture(snap)).u
+        return np.asarray(self.learner.posture(snap) if u1 is None else u1, dtype=float)
 
     def summary(self) -> dict:
         """``unsupported_fraction`` and ``fallback_fraction`` of the steps since :meth:`reset`."""

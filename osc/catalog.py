@@ -14,6 +14,7 @@ The metric is one :class:`~osc.metrics.Metric` object from the caller to the law
 
 from __future__ import annotations
 
+from robots.checks import check_options
 from robots.errors import UnknownNameError
 
 from .laws import KhatibClassical, PointwiseOptimal
@@ -33,16 +34,19 @@ def make_law(name: str, robot, metric="khatib", **options):
         options: the law's own options (``"qp"``: ``torque_limit_scale``, ``solver``, ``dt``;
             ``"resolved_velocity"``: those of :class:`~osc.velocity.RateServo`).
     """
+    if not isinstance(name, str) or name not in ANALYTIC_LAWS:
+        raise UnknownNameError("law", name, ANALYTIC_LAWS)
     if name in METRICS:
+        check_options(PointwiseOptimal.__init__, options, f"option of law {name!r}", ("self", "metric"))
         return PointwiseOptimal(get_metric(name), **options)
     if name == "khatib_classical":
+        check_options(KhatibClassical, options, f"option of law {name!r}")
         return KhatibClassical(**options)
     if name == "resolved_velocity":
         from .velocity import RateServo
 
+        check_options(RateServo.__init__, options, f"option of law {name!r}", ("self", "robot"))
         return RateServo(robot, **options)
-    if name == "qp":
-        from .qp import qp_law
+    from .qp import qp_law  # its back ends validate their solver settings
 
-        return qp_law(robot, get_metric(metric), **options)
-    raise UnknownNameError("law", name, ANALYTIC_LAWS)
+    return qp_law(robot, get_metric(metric), **options)

@@ -16,6 +16,8 @@ state, ``summary()`` returns the law's counters.
 
 from __future__ import annotations
 
+from robots.errors import InvalidValueError
+
 from .posture import default_posture
 from .references import Gains, default_reference
 from .tasks import default_task, get_task
@@ -42,13 +44,20 @@ class Controller:
 
     def __init__(self, robot, law, reference=None, posture=DEFAULT, gains=None, task=None) -> None:
         if not callable(law):
-            raise TypeError(f"law: expected a callable law(snap, task, xdd_ref, u1, target), got {law!r}")
+            raise InvalidValueError(f"law: expected a callable law(snap, task, xdd_ref, u1, target), got {law!r}")
         self.robot, self.law = robot, law
         self.reference = default_reference(robot) if reference is None else reference
+        if not callable(getattr(self.reference, "at", None)):
+            raise InvalidValueError(f"reference: expected an object with at(t) -> Target, got {reference!r}")
         self.task = default_task(robot) if task is None else get_task(task)
-        self.gains = Gains(*(robot.defaults.gains if gains is None else gains))
+        try:
+            self.gains = Gains(*(robot.defaults.gains if gains is None else gains))
+        except TypeError as exc:
+            raise InvalidValueError(f"gains: expected (kp [1/s^2], kd [1/s]), got {gains!r}") from exc
         if isinstance(posture, str) and posture == DEFAULT:
             posture = default_posture(robot, getattr(law, "metric", None))
+        if posture is not None and not callable(posture):
+            raise InvalidValueError(f"posture: expected a callable snapshot -> u1 [N m], None or {DEFAULT!r}, got {posture!r}")
         self.posture = posture
         self.last = None
         self.last_snapshot = self.last_target = None

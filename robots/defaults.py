@@ -96,8 +96,11 @@ class Posture:
     kp_by_metric: Mapping[str, np.ndarray] = dataclasses.field(default_factory=dict)
 
     def gains(self, metric=None) -> tuple[np.ndarray, np.ndarray]:
-        """``(kp, kd)`` for ``metric`` (a metric object with a ``name``, a name, or None)."""
+        """``(kp, kd)`` for ``metric`` (a metric object with a ``name``, a name, or None; a name
+        without an override of its own gets the default ``kp``)."""
         name = getattr(metric, "name", metric)
+        if name is not None and not isinstance(name, str):
+            raise InvalidValueError(f"metric: expected a metric or its name, got {metric!r}")
         return self.kp_by_metric.get(name, self.kp), self.kd
 
 

@@ -46,7 +46,7 @@ def available() -> tuple[str, ...]:
 def load(name: str) -> Robot:
     """Load a registered robot by name; each call builds a new one."""
     folders = _folders()
-    if name not in folders:
+    if not isinstance(name, str) or name not in folders:
         raise UnknownNameError("robot", name, tuple(folders))
     path = folders[name]
     table = read_table(path)

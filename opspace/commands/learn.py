@@ -58,6 +58,8 @@ def add_arguments(p) -> None:
     p.add_argument("--heldout", type=int, default=10, help="random held-out trajectories of the region evaluated (default 10)")
     p.add_argument("--fallback", choices=("nominal", "posture", "none"), default="nominal",
                    help="what the learned law does where it has no support, in the held-out evaluation (default nominal)")  # fmt: skip
+    p.add_argument("--train-fallback", choices=("nominal", "posture", "none"), default="none",
+                   help="while learning online, drive unsupported states with this law instead of an extrapolated field (default none)")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print the JSON report (otherwise a table)")
     p.add_argument("--plot", metavar="FILE.png", help="write learning curves, paths, joints and errors")
     p.add_argument("--save", metavar="FILE.npz", help="save learner A (then: opspace track --law learned --model FILE)")
@@ -135,6 +137,7 @@ def spec_of(args):
         curriculum=args.curriculum,
         heldout=args.heldout,
         fallback=args.fallback,
+        train_fallback=args.train_fallback,
     )
 
 

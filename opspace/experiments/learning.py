@@ -91,6 +91,10 @@ class Spec:
             the named figure8, circle and point fitted into it); 0: none.
         fallback: the learned law's fallback where unsupported in the held-out evaluation
             (:data:`learning.laws.FALLBACKS`).
+        train_fallback: the behaviour in unsupported states while learning online: ``"none"``
+            (the learned law, a new field allocated by extrapolation), ``"nominal"`` or
+            ``"posture"`` (that law, explored and recorded; the nominal one uses the nominal
+            model's ``h``, so the behaviour is then not model-free, the learned law still is).
     """
 
     kind: str = "osc"
@@ -112,6 +116,7 @@ class Spec:
     curriculum: str = "region"
     heldout: int = HELDOUT_TRAJECTORIES
     fallback: str = "nominal"
+    train_fallback: str = "none"
 
 
 @dataclasses.dataclass
@@ -143,8 +148,9 @@ def plan(robot, spec: Spec, urdf: dict | None = None) -> Plan:
         raise UnknownNameError("learner kind", spec.kind, KINDS)
     if spec.curriculum not in CURRICULA:
         raise UnknownNameError("curriculum", spec.curriculum, CURRICULA)
-    if spec.fallback not in FALLBACKS:
-        raise UnknownNameError("fallback", spec.fallback, FALLBACKS)
+    for name in ("fallback", "train_fallback"):
+        if getattr(spec, name) not in FALLBACKS:
+            raise UnknownNameError(name.replace("_", " "), getattr(spec, name), FALLBACKS)
     if isinstance(spec.heldout, bool) or not isinstance(spec.heldout, int) or spec.heldout < 0:
         raise InvalidValueError(f"heldout: expected an integer >= 0 trajectories, got {spec.heldout!r}")
     tables = robot.defaults.learner.get(spec.kind, {})
@@ -314,7 +320,7 @@ def train_one(robot, p: Plan, label: str, seed: int, babbling, config: LearnerCo
     done, change_row, plant_payload = p.babble_s, None, spec.payload
     chunk_s = p.reference_period * max(1, round(p.schedule["probe_s"] / p.reference_period))
     total = p.babble_s + p.track_s
-    law = learned_law(learner, explore=True, k=cc.RATE_GAIN, dt=sim.dt)
+    law = learned_law(learner, explore=True, k=cc.RATE_GAIN, dt=sim.dt, fallback=spec.train_fallback)
     while done < total - 1e-9 and hist.diverged_at is None:
         if spec.payload_change and change_row is None and done >= p.babble_s + p.track_s / 2:
             change_row, plant_payload = len(hist.err), spec.payload + spec.payload_change
@@ -323,7 +329,7 @@ def train_one(robot, p: Plan, label: str, seed: int, babbling, config: LearnerCo
             sim.reset(q, v)
         length = min(chunk_s, total - done)
         ref = Shifted(schedule, done - p.babble_s)
-        part = train(learner, sim, Controller(robot, law, ref, None), length, TRACKING, clip, progress=progress)
+        part = train(learner, sim, Controller(robot, law, ref, posture), length, TRACKING, clip, progress=progress)
         hist.extend(part)
         done += length
         _probe(curve, learner, probe, done)

@@ -7,6 +7,9 @@ import sys
 from learning.policy_search import METHODS, TASKS, make_task
 from learning.policy_search import run as run_search
 
+from robots.errors import InvalidValueError
+
+from ..arguments import output_path, positive
 from ..cli import print_json
 
 NAME = "policy-search"
@@ -49,6 +52,11 @@ def run_report(task_name: str, method: str, rollouts: int, seed: int, progress: 
 
 
 def run(args) -> int:
+    # checked before the progress bar starts: a user error is one line
+    positive(args.rollouts, "--rollouts", integer=True)
+    if args.seed < 0:
+        raise InvalidValueError(f"--seed: expected an integer >= 0, got {args.seed}")
+    output_path(args.plot, "--plot", (".png", ".pdf", ".svg"))
     report = run_report(args.task, args.method, args.rollouts, args.seed, progress=not args.no_progress)
     if args.plot:
         from bench.policy_search import plot_curves

@@ -67,8 +67,9 @@ def track(
         cycles: run length in periods of the reference (> 0).
         sim: the plant; default a fresh ``Simulation(robot)`` at ``robot.q_home``, at rest.
             A given ``sim`` runs from its current state and time.
-        warmup_cycles: periods excluded from the error statistics (default ``min(2, cycles - 1)``,
-            and 0 for a single cycle): the "RMS after two cycles" tracking criterion.
+        warmup_cycles: periods excluded from the error statistics (default ``min(2, cycles - 1)``
+            for a periodic reference, the "RMS after two cycles" tracking criterion; 0 for a
+            single cycle and for a reference that is not periodic, whose RMS covers the whole run).
         task: task (or name) whose error is measured; default the robot's default task.
         cycle_s: period [s] used when the reference is not periodic (default 4 s).
 
@@ -87,9 +88,10 @@ def track(
     """
     if not (np.isfinite(cycles) and cycles > 0):
         raise InvalidValueError(f"cycles: expected a finite value > 0, got {cycles}")
-    period = reference.period if math.isfinite(getattr(reference, "period", math.inf)) else (cycle_s or 4.0)
-    if warmup_cycles is None:
-        warmup_cycles = 0 if cycles <= 1 else min(2, cycles - 1)
+    periodic = math.isfinite(getattr(reference, "period", math.inf))
+    period = reference.period if periodic else (cycle_s or 4.0)
+    if warmup_cycles is None:  # a move and hold (not periodic) is measured over the whole run
+        warmup_cycles = 0 if cycles <= 1 or not periodic else min(2, cycles - 1)
     if not 0 <= warmup_cycles < cycles:
         raise InvalidValueError(f"warmup_cycles: expected 0 <= warmup_cycles < cycles = {cycles}, got {warmup_cycles}")
     task = default_task(robot) if task is None else get_task(task)

@@ -42,7 +42,8 @@ def test_region_training_reports_heldout_region_map_and_region(capsys, tmp_path)
     # the default schedule: a random curriculum in the region, then held-out trajectories drawn
     # with a seed training never used (here 1, plus the named figure8, circle and point)
     model = tmp_path / "p3.npz"
-    r = _learn(capsys, "--curriculum", "region", "--heldout", "1", "--no-second", "--no-ablation", "--save", str(model))
+    r = _learn(capsys, "--curriculum", "region", "--heldout", "1", "--second", "--ablation", "--jobs", "2", "--save", str(model))
+    assert "ablation_no_reward" in r and "two_learner_disagreement" in r
     held = r["heldout"]
     assert set(held["trajectories"]) == {"random0", "figure8", "circle", "point"}
     for key in ("median_rel_torque_err", "p95_rel_torque_err", "rmse_learned_m", "rmse_analytic_m", "joint_dev_rad",

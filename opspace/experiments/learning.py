@@ -407,13 +407,20 @@ def report(robot, p: Plan, runs: dict[str, Run]) -> dict:
     a = runs["A"]
     home = (robot.q_home.copy(), np.zeros(robot.nv))
     warm = 1 if spec.cycles > 1 else 0
-    if spec.curriculum == "figure8":  # the preset ends on the reference: evaluate from there
-        q0, v0 = (a.q, a.v) if a.history.diverged_at is None else home
-        ev = cc.evaluate(a.learner, reference, q0, v0, spec.cycles, warm, payload=a.plant_payload, friction=spec.friction)
-    else:  # from home, through a minimum-jerk move onto the reference (its first cycle: warm-up)
+
+    def evaluate(run: Run) -> dict:
+        """A learner on the robot's reference, from where A's training left the arm (the preset
+        ends on the reference) or, after the region curriculum, from home through a minimum-jerk
+        move onto it; the plant is the one A ended on."""
+        if spec.curriculum == "figure8":
+            q0, v0 = (a.q, a.v) if a.history.diverged_at is None else home
+            return cc.evaluate(run.learner, reference, q0, v0, spec.cycles, warm, payload=a.plant_payload,
+                               friction=spec.friction)  # fmt: skip
         path = cc.from_home(robot, reference, spec.cycles * reference.period)
-        ev = cc.evaluate(a.learner, path, *home, 1, 0, payload=a.plant_payload, friction=spec.friction,
-                         cycle_s=path.duration)  # fmt: skip
+        return cc.evaluate(run.learner, path, *home, 1, 0, payload=a.plant_payload, friction=spec.friction,
+                           cycle_s=path.duration)  # fmt: skip
+
+    ev = evaluate(a)
     r = {
         "robot": robot.name,
         "law": spec.kind,
@@ -464,8 +471,7 @@ def report(robot, p: Plan, runs: dict[str, Run]) -> dict:
             r["two_learner_disagreement_note"] = NOT_MEANINGFUL
     if "plain A" in runs:
         pa = runs["plain A"]
-        ab = {k: v for k, v in cc.evaluate(pa.learner, reference, q0, v0, spec.cycles, warm, payload=pa.plant_payload,
-                                           friction=spec.friction).items() if not k.startswith("_")}  # fmt: skip
+        ab = {k: v for k, v in evaluate(pa).items() if not k.startswith("_")}
         ab["diverged_during_training_s"] = pa.history.diverged_at
         if shared is not None:
             ab["torque_err_on_shared_states_median"] = cc.stats(cc.torque_errors(pa.learner, shared))["median"]

@@ -128,7 +128,7 @@ def frames(model: mujoco.MjModel, qpos, t=None, fps: float = 30.0, width: int = 
         ) from exc
     cam = camera
     if cam is None or isinstance(cam, dict):
-        fields = {"lookat": (0.3, 0.0, 0.35), "distance": 1.9, "azimuth": 135.0, "elevation": -18.0}
+        fields = {"lookat": (0.35, 0.0, 0.35), "distance": 1.4, "azimuth": 150.0, "elevation": -15.0}
         fields.update(cam or {})
         cam = mujoco.MjvCamera()
         cam.lookat[:] = fields["lookat"]

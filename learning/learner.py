@@ -203,7 +203,7 @@ def kind_config(kind: str, robot=None, **overrides) -> LearnerConfig:
     if kind not in KINDS:
         raise UnknownNameError("learner kind", kind, KINDS)
     tuned = {} if robot is None else dict(robot.defaults.learner.get(kind, {}))
-    tuned = {k: v for k, v in tuned.items() if not isinstance(v, dict)}  # sub-tables are schedules
+    tuned = {k: v for k, v in tuned.items() if not isinstance(v, dict)}  # sub-tables: schedules, variants
     fields = {**KINDS[kind], **tuned, **overrides}
     valid = config_fields()
     for key in fields:

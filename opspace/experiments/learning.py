@@ -86,7 +86,8 @@ class Spec:
         sigma: exploration scale while tracking (None: the configuration's).
         curriculum: what the online phase tracks: ``"region"`` (seeded random circles,
             figure-eights and point-to-point moves inside the robot's training region, one after
-            another) or ``"figure8"`` (the robot's default reference, the preset).
+            another; the robot's ``[learner.<kind>.region]`` settings apply) or ``"figure8"``
+            (the robot's default reference, the preset).
         heldout: random held-out trajectories of the region evaluated after training (besides
             the named figure8, circle and point fitted into it); 0: none.
         fallback: the learned law's fallback where unsupported in the held-out evaluation
@@ -182,7 +183,8 @@ def plan(robot, spec: Spec, urdf: dict | None = None) -> Plan:
     babbling_fields = {k: (tuple(v) if isinstance(v, list) else v) for k, v in babbling_fields.items()}
     if spec.null_amplitude is not None:
         babbling_fields["null_amplitude"] = spec.null_amplitude
-    overrides = {**settings, **spec.overrides}
+    region_settings = tables.get("region", {}) if spec.curriculum == "region" else {}
+    overrides = {**region_settings, **settings, **spec.overrides}
     if spec.kind == "osc":
         overrides["metric"] = get_metric(spec.metric or "khatib").name
     if spec.sigma is not None:

@@ -226,7 +226,7 @@ def disagreement(learner_a, learner_b, states: States, reference_torques=None) -
     return np.linalg.norm(diff, axis=1) / np.maximum(np.linalg.norm(reference_torques, axis=1), 1e-12)
 
 
-class _Recording:
+class Recording:
     """A rate source that records its inputs ``(q_d, A, xd_ref, qd0)`` at every call."""
 
     def __init__(self, rate) -> None:
@@ -270,7 +270,7 @@ def evaluate(
     ``"_err"`` (against ``||u*||``) and ``"_err_dyn"``."""
     robot = learner.robot
     if learner.output == "velocity":
-        recording = _Recording(LearnedRate(learner))
+        recording = Recording(LearnedRate(learner))
         learned = Controller(robot, rate_servo(learner, recording, RATE_GAIN), reference, None)
         ana = analytic_controller(learner, reference)
         plant = lambda: Simulation(robot)  # noqa: E731

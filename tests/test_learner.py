@@ -250,7 +250,7 @@ def test_short_panda_velocity_run_progresses_toward_the_analytic_law():
     ref = default_reference(PANDA)
     learner = make_learner(PANDA, kind_config("resolved_velocity", PANDA), seed=3)
     sim = robots.Simulation(PANDA)
-    rec = cc._Recording(cc.WeightedRate())
+    rec = cc.Recording(cc.WeightedRate())
     robots.rollout(robots.Simulation(PANDA), Controller(PANDA, rate_servo(learner, rec, 20.0), ref, None), ref.period)
     probe = rec.inputs[::40]
     boot = Controller(PANDA, rate_servo(learner, ExploringRate(TransposeRate(), learner), 20.0), ref, None)

@@ -1,17 +1,15 @@
-"""Figures of the experiments (matplotlib, Agg backend: files only, no window)."""
+"""Figures of the experiments, written to files (matplotlib Figure objects without pyplot: no
+backend is switched, so inline plots in a notebook keep working)."""
 
 from __future__ import annotations
 
 import numpy as np
 
 
-def _plt():
-    import matplotlib
+def _figure(**kwargs):
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+    return Figure(**kwargs)
 
 
 def plane_axes(x_desired: np.ndarray) -> tuple[int, int]:
@@ -25,12 +23,12 @@ def plane_axes(x_desired: np.ndarray) -> tuple[int, int]:
 def plot_learning(report: dict, path) -> None:
     """Learning curve, task paths (desired, analytic, learned; the seed's Fig. 1b style), joint
     paths and the error along the learned loop of an ``opspace learn`` report, to ``path``."""
-    plt = _plt()
     ev = report["_eval"]
     loops = ev["_loops"]
     curve = report["curve"]
     key = "median_rel_velocity_err" if report["law"] == "resolved_velocity" else "median_rel_torque_err"
-    fig, ax = plt.subplots(2, 2, figsize=(11, 8))
+    fig = _figure(figsize=(11, 8))
+    ax = fig.subplots(2, 2)
     y = np.array([np.nan if v is None else v for v in curve[key]], dtype=float)
     ax[0, 0].semilogy(np.asarray(curve["t_s"]), np.maximum(y, 1e-6) * 100, "o-", label=key)
     if key == "median_rel_torque_err":
@@ -62,7 +60,6 @@ def plot_learning(report: dict, path) -> None:
     fig.suptitle(f"{report['robot']} {law}")
     fig.tight_layout()
     fig.savefig(path, dpi=100)
-    plt.close(fig)
     if "_region_map" in report:
         plot_region_map(report, _sibling(path, "_region"))
 
@@ -77,16 +74,18 @@ def _sibling(path, suffix: str):
 def plot_region_map(report: dict, path) -> None:
     """The learned-vs-analytic error over the training region (task position, colour = relative
     error, crosses: unsupported states) and the held-out trajectories' median errors, to ``path``."""
-    plt = _plt()
+    from matplotlib.patches import Rectangle
+
     rmap, region = report["_region_map"], report["region"]
     x, err, sup = rmap["_x"], rmap["_err"], rmap["_supported"]
     i, j = plane_axes(x)
     names = "xyz"
-    fig, ax = plt.subplots(1, 2, figsize=(12, 4.8))
+    fig = _figure(figsize=(12, 4.8))
+    ax = fig.subplots(1, 2)
     sc = ax[0].scatter(x[sup, i], x[sup, j], c=np.log10(np.maximum(err[sup], 1e-4)), s=8, cmap="viridis", vmin=-3, vmax=0)
     ax[0].scatter(x[~sup, i], x[~sup, j], c="r", marker="x", s=10, label="unsupported")
     c, h = np.asarray(region["center_m"]), np.asarray(region["size_m"]) / 2
-    ax[0].add_patch(plt.Rectangle((c[i] - h[i], c[j] - h[j]), 2 * h[i], 2 * h[j], fill=False, ls="--", color="k"))
+    ax[0].add_patch(Rectangle((c[i] - h[i], c[j] - h[j]), 2 * h[i], 2 * h[j], fill=False, ls="--", color="k"))
     fig.colorbar(sc, ax=ax[0], label="log10 relative error of the learned command")
     ax[0].set(xlabel=f"{names[i]} [m]", ylabel=f"{names[j]} [m]", aspect="equal",
               title=f"region map: median {100 * rmap['median']:.1f} %, supported {100 * rmap['supported_fraction']:.0f} %")  # fmt: skip
@@ -99,17 +98,16 @@ def plot_region_map(report: dict, path) -> None:
     ax[1].set(ylabel=f"{key} [%]", title="held-out trajectories")
     fig.tight_layout()
     fig.savefig(path, dpi=100)
-    plt.close(fig)
 
 
 def plot_tracking(result, path, title: str = "") -> None:
     """Desired vs actual task path and the error norm over time [mm] of a
     :class:`osc.evaluation.TrackResult`, to ``path``."""
-    plt = _plt()
     x_d, x, t = result.x_desired, result.log.x, result.log.t
     i, j = plane_axes(x_d)
     names = "xyz"
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
+    fig = _figure(figsize=(10, 4))
+    ax1, ax2 = fig.subplots(1, 2)
     ax1.plot(x_d[:, i], x_d[:, j], "g:", lw=2, label="desired")
     ax1.plot(x[:, i], x[:, j], "b-", lw=0.8, label="actual")
     ax1.set(xlabel=f"{names[i]} [m]", ylabel=f"{names[j]} [m]", aspect="equal", title=title)
@@ -118,4 +116,3 @@ def plot_tracking(result, path, title: str = "") -> None:
     ax2.set(xlabel="t [s]", ylabel="|x_d - x| [mm]", title="tracking error")
     fig.tight_layout()
     fig.savefig(path, dpi=100)
-    plt.close(fig)

@@ -85,20 +85,28 @@ class PoolRunner:
             self.pool.shutdown()
 
 
-def run_comparison(task_name: str, budget: int | None = None, workers: int = 2, methods=None, eval_every=None):
-    """Every (method, seed) of :data:`COMPARISON` for ``task_name``; jobs run in ``workers``
-    processes. Returns ``{method: [Curve per seed]}``."""
+def run_comparison(task_name: str, budget: int | None = None, workers: int = 2, methods=None, eval_every=None,
+                   on_result=None):  # fmt: skip
+    """Every (method, seed) of :data:`COMPARISON` for ``task_name``, seed-major (every method's
+    seed 0 first), in ``workers`` processes. ``on_result(curves)`` is called with the curves so
+    far after each job (e.g. to save them). Returns ``{method: [Curve per seed]}``."""
+    from concurrent.futures import as_completed
+
     spec = COMPARISON[task_name]
     budget = int(budget or spec["budget"])
     eval_every = int(eval_every or max(budget // 20, 1))
     methods = spec["methods"] if methods is None else {m: spec["methods"].get(m, 5) for m in methods}
-    jobs = [(m, s, budget, eval_every) for m, n in methods.items() for s in range(n)]
-    with ProcessPoolExecutor(max(workers, 1), initializer=_init_worker, initargs=(task_name,)) as pool:
-        results = list(pool.map(_learn, jobs))
+    jobs = [(m, s, budget, eval_every) for s in range(max(methods.values())) for m, n in methods.items() if s < n]
     out: dict = {}
-    for (m, _, _, _), curve in zip(jobs, results, strict=True):
-        out.setdefault(m, []).append(curve)
-    return out
+    with ProcessPoolExecutor(max(workers, 1), initializer=_init_worker, initargs=(task_name,)) as pool:
+        futures = {pool.submit(_learn, job): job for job in jobs}
+        for future in as_completed(futures):
+            curve = future.result()
+            out.setdefault(curve.method, []).append(curve)
+            out[curve.method].sort(key=lambda c: c.seed)
+            if on_result is not None:
+                on_result(out)
+    return {m: out[m] for m in methods if m in out}
 
 
 # -- reports -------------------------------------------------------------------------------
@@ -268,14 +276,17 @@ def main(argv=None) -> int:
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--methods", nargs="*")
     args = p.parse_args(argv)
-    curves = run_comparison(args.task, args.budget, args.workers, args.methods)
     stem = BENCH / f"skills_{args.task}"
-    report = {"summary": summary(curves), "runs": {m: [curve_report(c) for c in cs] for m, cs in curves.items()}}
     from .cli import _to_builtin
 
-    text = json.dumps(report, indent=1, sort_keys=True, default=_to_builtin)
-    save_text_atomic(stem.with_suffix(".json"), text + "\n")
-    plot_curves(curves, stem.with_suffix(".png"), title=f"{args.task} on the Panda")
+    def save(curves) -> dict:
+        report = {"summary": summary(curves), "runs": {m: [curve_report(c) for c in cs] for m, cs in curves.items()}}
+        text = json.dumps(report, indent=1, sort_keys=True, default=_to_builtin)
+        save_text_atomic(stem.with_suffix(".json"), text + "\n")
+        plot_curves(curves, stem.with_suffix(".png"), title=f"{args.task} on the Panda")
+        return report
+
+    report = save(run_comparison(args.task, args.budget, args.workers, args.methods, on_result=save))
     print(json.dumps(report["summary"], indent=1, default=_to_builtin))
     return 0
 

@@ -163,7 +163,7 @@ def test_a_failing_job_is_recorded_not_fatal(tmp_path, capsys):
     res = sweep.run_sweep(grid, tmp_path, "process", jobs=1, progress=False)
     bad, good = res.records
     assert res.n_failed == 1 and not bad["ok"] and bad["exit_code"] == 2 and good["ok"]
-    assert "n_rollouts" in bad["error"] and "got 0" in bad["error"], bad["error"]  # the command's own message
+    assert "--rollouts" in bad["error"] and "got 0" in bad["error"], bad["error"]  # the command's own message
     agg = sweep.aggregate(res)
     assert agg["groups"][0]["failed"][0]["error"] == bad["error"] and agg["groups"][1]["n_ok"] == 1
     assert "FAILED" in sweep.table_text(agg)

@@ -317,12 +317,30 @@ class OnlineRWR:
         exploration: an exploration of :mod:`learning.exploration`.
         config: the :class:`LearnerConfig` it was made from (kept for saving), optional.
         seed: seed or ``numpy.random.Generator`` of the exploration noise.
+        metric, posture: a torque learner's cost metric and posture ``u1`` (the analytic
+            reference of its consistency checks uses the same); q_rest: its posture [rad].
 
     Learned state: ``fields``, ``samples``, the weighting's temperature, ``ess``.
     """
 
-    def __init__(self, robot, fields, inputs, relabelling, weighting, exploration, config=None, seed=None) -> None:
+    def __init__(
+        self,
+        robot,
+        fields,
+        inputs,
+        relabelling,
+        weighting,
+        exploration,
+        config=None,
+        seed=None,
+        metric=None,
+        posture=None,
+        q_rest=None,
+    ) -> None:
         self.robot, self.fields, self.inputs = robot, fields, inputs
+        self.metric, self.posture = metric, posture
+        """The cost metric and posture ``u1`` of a torque learner (None for a velocity learner)."""
+        self.q_rest = robot.q_home if q_rest is None else q_rest
         self.relabelling, self.weighting, self.exploration = relabelling, weighting, exploration
         self.config = config
         self.n, self.m = robot.nv, robot.m
@@ -479,11 +497,19 @@ def make_learner(robot, config: LearnerConfig | None = None, seed=None, **overri
         exploration = HeldWhite(cfg.sigma, cfg.hold)
     else:
         exploration = Gaussian(None if cfg.output == "velocity" else get_metric(cfg.metric), cfg.exploration == "shaped")
-    learner = OnlineRWR(robot, fields, inputs, relabelling, weighting if cfg.reward else None, exploration, cfg, seed)
-    learner.posture = getattr(weighting, "posture", None)
-    learner.metric = getattr(weighting, "metric", None)
-    learner.q_rest = q_rest
-    return learner
+    return OnlineRWR(
+        robot,
+        fields,
+        inputs,
+        relabelling,
+        weighting if cfg.reward else None,
+        exploration,
+        cfg,
+        seed,
+        getattr(weighting, "metric", None),
+        getattr(weighting, "posture", None),
+        q_rest,
+    )
 
 
 def load(path, robot, seed=None) -> OnlineRWR:

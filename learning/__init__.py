@@ -19,7 +19,11 @@ optimal law, and the episodic members of the same family (Peters, Kober & Nguyen
 * :mod:`learning.training` -- the one training loop, its history, the hand-over schedule;
 * :mod:`learning.consistency` -- learned vs analytic: errors, closed loops, joint deviation,
   two-learner disagreement;
-* :mod:`learning.policy_search` -- episodic policy search (the seed's other family).
+* :mod:`learning.policy_search` -- episodic policy search (the seed's other family);
+* :mod:`learning.skills` -- its motor-skill applications in MuJoCo (ball-in-a-cup with PoWER,
+  T-ball with eNAC, from an imitation start);
+* :mod:`learning.support` -- the support of a receptive-field prediction (largest activation,
+  effective samples).
 
 The learned controller uses the robot's kinematics (x, J, Jdot v: the task definition) and,
 for metrics that need it (``khatib`` N = M^-1, ``resolved_acceleration`` N = M^-2), the

@@ -2,7 +2,11 @@ r"""opspace robots: what the arm IS.
 
 One description per arm (a URDF) gives a Pinocchio model and a MuJoCo model that are the same
 rigid-body system; :class:`Simulation` steps the MuJoCo one and reports the acceleration each
-command really produced.
+command really produced. Modules: :mod:`~robots.robot`, :mod:`~robots.registry` (the arms of
+``robots/<name>/robot.toml``), :mod:`~robots.defaults` (their defaults as data, or computed
+for any arm), :mod:`~robots.mjcf`, :mod:`~robots.simulation`, :mod:`~robots.scenes` (an arm
+with objects the controller does not know), :mod:`~robots.render` (off-screen frames and
+videos), :mod:`~robots.files`, :mod:`~robots.checks`, :mod:`~robots.errors`.
 
 Conventions and glossary (shared by ``robots``, ``osc`` and ``learning``):
 

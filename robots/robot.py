@@ -149,6 +149,8 @@ class Robot:
             defaults = computed(self, given_home)
         self.defaults = defaults
         """:class:`robots.defaults.Defaults`: home, posture and task gains, reference, region."""
+        self.urdf_path = None
+        """The URDF file it was built from (set by :func:`from_urdf`; its meshes draw videos)."""
         self.q_home = defaults.home
 
     def __repr__(self) -> str:
@@ -186,7 +188,9 @@ class Robot:
         model = self.model.copy()
         frame = model.frames[self.frame_id]
         model.appendBodyToJoint(frame.parentJoint, payload_inertia(mass, frame.placement), pin.SE3.Identity())
-        return Robot(self.name, model, self.task_frame, self.task_rows, self.q_home, self.limits_source, self.defaults)
+        other = Robot(self.name, model, self.task_frame, self.task_rows, self.q_home, self.limits_source, self.defaults)
+        other.urdf_path = self.urdf_path
+        return other
 
     def kinematics(self, q, v=None) -> Snapshot:
         """One Pinocchio pass at ``(q, v)``: task kinematics and joint-space dynamics.
@@ -364,7 +368,7 @@ def from_urdf(
     lock_ids = [full.getJointId(j) for j in lock_joints]
     model = pin.buildReducedModel(full, lock_ids, pin.neutral(full)) if lock_ids else full
     model.gravity = pin.Motion(as_vector(gravity, 3, "gravity"), np.zeros(3))
-    return Robot(
+    robot = Robot(
         name or path.stem,
         model,
         task_frame,
@@ -373,3 +377,5 @@ def from_urdf(
         limits_source or f"URDF <limit> tags of {path.name}",
         defaults,
     )
+    robot.urdf_path = path
+    return robot

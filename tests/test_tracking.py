@@ -106,3 +106,14 @@ def test_track_command_on_a_users_arm(capsys):
     report = json.loads(capsys.readouterr().out)
     assert code == 0 and report["robot"] == "xarm7" and report["limit_violations"] == 0
     assert report["qp_fallback_steps"] == 0 and report["qp_steps"] == 4000
+
+
+def test_track_command_writes_a_video(tmp_path, capsys):
+    # off-screen rendering (EGL) of the run, the Panda drawn with its STL meshes
+    gif = tmp_path / "run.gif"
+    assert main(["track", "--robot", "panda", "--cycles", "0.1", "--video", str(gif), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["video"] == str(gif)
+    from PIL import Image
+
+    with Image.open(gif) as im:
+        assert im.n_frames >= 10 and im.size == (480, 360)

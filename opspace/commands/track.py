@@ -36,6 +36,7 @@ def add_arguments(p) -> None:
     p.add_argument("--cycles", type=float, help="reference periods to run (default 3; a path from data: 1, its whole length)")
     p.add_argument("--json", action="store_true", help="print the JSON report (otherwise a summary)")
     p.add_argument("--plot", metavar="FILE.png", help="write desired vs actual path and the error over time")
+    p.add_argument("--video", metavar="FILE.gif", help="write a video of the run (.gif; .mp4 with imageio), off-screen (EGL)")
     g = p.add_argument_group("--law qp")
     g.add_argument("--metric", choices=METRICS, help="the metric N of the QP (default khatib)")
     g.add_argument("--torque-limit-scale", type=float, help="torque bounds: S * u_max (default 1)")
@@ -89,6 +90,7 @@ def run(args) -> int:
 
     _check(args)
     plot_path = output_path(args.plot, "--plot", (".png", ".pdf", ".svg"))
+    video_path = output_path(args.video, "--video", (".gif", ".mp4"))
     robot, _ = robot_from_args(args)
     learner = None
     if args.law == "learned":
@@ -120,6 +122,16 @@ def run(args) -> int:
 
         plot_tracking(result, plot_path, title=f"{robot.name} {args.law} {trajectory}")
         report["plot"] = str(plot_path)
+    if video_path is not None:
+        from opspace.skills_runner import render_video
+        from robots.render import with_meshes
+
+        urdf = robot.urdf_path
+        meshes = urdf is not None and ".stl" in urdf.read_text(errors="ignore").lower()
+        # STL meshes where the URDF has them (visual only), else the generated capsules
+        xml = with_meshes(robot, robot.mjcf, urdf) if meshes else robot.mjcf
+        render_video(xml, result.log.q, result.log.t, video_path)
+        report["video"] = str(video_path)
     if args.json:
         print_json(report)
     else:

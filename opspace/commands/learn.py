@@ -63,6 +63,7 @@ def add_arguments(p) -> None:
     p.add_argument("--json", action="store_true", help="print the JSON report (otherwise a table)")
     p.add_argument("--plot", metavar="FILE.png", help="write learning curves, paths, joints and errors")
     p.add_argument("--save", metavar="FILE.npz", help="save learner A (then: opspace track --law learned --model FILE)")
+    p.add_argument("--video", metavar="FILE.gif", help="write a video of learner A's evaluation run (.gif; .mp4 with imageio)")
     p.add_argument("--jobs", type=int, default=2, help="train the learners in this many processes (default 2)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -147,6 +148,7 @@ def run(args) -> int:
     spec = spec_of(args)
     save = output_path(args.save, "--save", (".npz",))
     plot_path = output_path(args.plot, "--plot", (".png", ".pdf", ".svg"))
+    video_path = output_path(args.video, "--video", (".gif", ".mp4"))
     robot, urdf = robot_from_args(args)
     learning.plan(robot, spec, urdf)  # every option checked against this robot before any work
     report = learning.run(robot, spec, n_jobs=args.jobs, progress=not args.quiet, urdf=urdf)
@@ -158,6 +160,12 @@ def run(args) -> int:
 
         plot_learning(report, plot_path)
         report["plot"] = str(plot_path)
+    if video_path is not None:
+        from opspace.experiments.video import write_video
+
+        loops = report["_eval"]["_loops"]
+        write_video(robot, (loops.learned or loops.analytic).log, video_path)
+        report["video"] = str(video_path)
     clean = {k: v for k, v in report.items() if not k.startswith("_")}
     if args.json:
         print_json(clean)

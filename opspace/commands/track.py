@@ -123,14 +123,9 @@ def run(args) -> int:
         plot_tracking(result, plot_path, title=f"{robot.name} {args.law} {trajectory}")
         report["plot"] = str(plot_path)
     if video_path is not None:
-        from opspace.skills_runner import render_video
-        from robots.render import with_meshes
+        from opspace.experiments.video import write_video
 
-        urdf = robot.urdf_path
-        meshes = urdf is not None and ".stl" in urdf.read_text(errors="ignore").lower()
-        # STL meshes where the URDF has them (visual only), else the generated capsules
-        xml = with_meshes(robot, robot.mjcf, urdf) if meshes else robot.mjcf
-        render_video(xml, result.log.q, result.log.t, video_path)
+        write_video(robot, result.log, video_path)
         report["video"] = str(video_path)
     if args.json:
         print_json(report)

@@ -37,6 +37,13 @@ BAD = [
     ("policy-search", ["--seed", "-1"], "seed"),
     ("policy-search", ["--rollouts", "0"], "rollouts"),
     ("policy-search", ["--method", "nope"], "invalid choice"),
+    ("skill", ["--rollouts", "0"], "--rollouts"),
+    ("skill", ["--seed", "-1"], "--seed"),
+    ("skill", ["--task", "nope"], "invalid choice"),
+    ("skill", ["--video", "v.txt"], ".gif"),
+    ("sweep", ["nope"], "unknown command"),
+    ("sweep", ["learn", "--seeds", "x"], "seeds"),
+    ("bench", ["--suite", "nope"], "invalid choice"),
 ]
 
 

@@ -7,6 +7,9 @@ import sys
 
 from learning.policy_search import METHODS
 
+from robots.errors import InvalidValueError
+
+from ..arguments import output_path, positive
 from ..cli import print_json
 from ..skills_runner import TASKS
 
@@ -35,6 +38,14 @@ def run(args) -> int:
 
     from ..skills_runner import PoolRunner, curve_report, make_task, plot_curves, record_video
 
+    # checked before the progress bar starts: a user error is one line
+    positive(args.rollouts, "--rollouts", integer=True)
+    positive(args.eval_every, "--eval-every", integer=True)
+    positive(args.workers, "--workers", integer=True)
+    if args.seed < 0:
+        raise InvalidValueError(f"--seed: expected an integer >= 0, got {args.seed}")
+    for flag, path in (("--plot", args.plot), ("--video", args.video), ("--video-start", args.video_start)):
+        output_path(path, flag, (".png", ".pdf", ".svg") if flag == "--plot" else (".gif", ".mp4"))
     task = make_task(args.task)
     with PoolRunner(args.task, args.workers) as runner, tqdm(
         total=args.rollouts, desc=f"{args.task}/{args.method}", file=sys.stderr, disable=args.no_progress

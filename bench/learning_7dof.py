@@ -23,7 +23,7 @@ import robots
 from opspace.experiments.learning import Spec
 from opspace.experiments.learning import run as run_experiment
 from osc.metrics import get_metric
-from robots.files import _write_atomic
+from robots.files import save_bytes_atomic
 
 HERE = pathlib.Path(__file__).parent
 
@@ -87,7 +87,7 @@ def plot(data: dict, path) -> None:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=100)
     plt.close(fig)
-    _write_atomic(path, buf.getvalue())
+    save_bytes_atomic(path, buf.getvalue())
 
 
 def write_curves() -> dict:

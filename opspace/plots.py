@@ -1,4 +1,4 @@
-"""Figures of the training region (matplotlib, Agg backend; files written atomically).
+"""Figures of the training region (matplotlib Figure objects, no pyplot; files written atomically).
 
 :func:`plot_region` draws the region's box, the task paths of a set of references in it and,
 optionally, the task points and joint states a run visited.
@@ -13,7 +13,7 @@ import numpy as np
 
 from osc.paths import horizon, sample
 from robots.errors import ShapeError
-from robots.files import _write_atomic
+from robots.files import save_bytes_atomic
 
 
 def plot_region(
@@ -42,12 +42,9 @@ def plot_region(
         title: the figure title, or None.
         n_samples: samples per reference path.
 
-    Returns: the matplotlib Figure (closed for drawing, open for inspection).
+    Returns: the matplotlib Figure (not attached to pyplot; display it with ``IPython.display``).
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # no pyplot: no backend switch, inline notebook plots keep working
 
     m = region.m
     if m not in (2, 3):
@@ -56,7 +53,7 @@ def plot_region(
     labels = [type(r).__name__ for r in refs] if labels is None else list(labels)
     if len(labels) != len(refs):
         raise ShapeError(f"labels: expected {len(refs)} labels, one per reference, got {len(labels)}")
-    fig = plt.figure(figsize=(11 if visited_q is not None else 6.5, 5.5))
+    fig = Figure(figsize=(11 if visited_q is not None else 6.5, 5.5))
     ncols = 2 if visited_q is not None else 1
     ax = fig.add_subplot(1, ncols, 1, projection="3d" if m == 3 else None)
     _draw_box(ax, region)
@@ -91,8 +88,7 @@ def plot_region(
     if path is not None:
         buf = io.BytesIO()
         fig.savefig(buf, format="png", dpi=100)
-        _write_atomic(path, buf.getvalue())
-    plt.close(fig)
+        save_bytes_atomic(path, buf.getvalue())
     return fig
 
 

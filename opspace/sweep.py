@@ -49,7 +49,7 @@ from pathlib import Path
 import numpy as np
 
 from robots.errors import ModelFileError, OpspaceError, UnknownNameError
-from robots.files import _write_atomic, save_text_atomic
+from robots.files import save_bytes_atomic, save_text_atomic
 
 from .cli import _to_builtin
 
@@ -858,5 +858,5 @@ def plot(agg_result: SweepResult, path) -> list[str]:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=100)
     plt.close(fig)
-    _write_atomic(path, buf.getvalue())
+    save_bytes_atomic(path, buf.getvalue())
     return names

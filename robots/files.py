@@ -153,6 +153,12 @@ def _write_unnamed(path: Path, payload: bytes, mode: int) -> str | None:
         os.close(fd)
 
 
+def save_bytes_atomic(path, payload: bytes) -> None:
+    """Write ``payload`` to ``path`` atomically: readers see the old or the new file (a figure,
+    a video, any bytes)."""
+    _write_atomic(path, payload)
+
+
 def save_text_atomic(path, text: str) -> None:
     """Write ``text`` (UTF-8) to ``path`` atomically: readers see the old or the new file."""
     _write_atomic(path, text.encode("utf-8"))

@@ -26,7 +26,7 @@ import mujoco
 import numpy as np
 
 from .errors import InvalidValueError, SimulationError
-from .files import _write_atomic
+from .files import save_bytes_atomic
 
 
 def _package_path(filename: str, urdf: Path) -> Path:
@@ -167,5 +167,5 @@ def record(path, model: mujoco.MjModel, qpos, t=None, fps: float = 30.0, width: 
         except ImportError as exc:
             raise InvalidValueError("MP4 needs imageio: pip install imageio imageio-ffmpeg (or write a .gif)") from exc
         buf.write(iio.imwrite("<bytes>", np.stack(images), extension=".mp4", fps=fps))
-    _write_atomic(path, buf.getvalue())
+    save_bytes_atomic(path, buf.getvalue())
     return len(images)

@@ -331,7 +331,9 @@ def train_one(robot, p: Plan, label: str, seed: int, babbling, config: LearnerCo
             sim.reset(q, v)
         length = min(chunk_s, total - done)
         ref = Shifted(schedule, done - p.babble_s)
-        part = train(learner, sim, Controller(robot, law, ref, posture), length, TRACKING, clip, progress=progress)
+        # u1 is evaluated each step only where the posture fallback uses it
+        behaviour = Controller(robot, law, ref, posture if spec.train_fallback == "posture" else None)
+        part = train(learner, sim, behaviour, length, TRACKING, clip, progress=progress)
         hist.extend(part)
         done += length
         _probe(curve, learner, probe, done)

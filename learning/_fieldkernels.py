@@ -33,12 +33,14 @@ def locate(z, C, D, thr, theta, idx, w, dz, A, b, B):  # pragma: no cover - comp
     Args: ``z`` (nz,), centres ``C`` (K, nz), metric diagonal ``D`` (nz,), ``thr`` the bound
     ``-2 ln w_active`` on ``(z - c)^T D (z - c)`` of an active field, ``theta`` (>= K, d, o).
     Writes ``idx[:n], w[:n], dz[:n]`` (buffers of length >= K) and the blend ``A`` (o, m),
-    ``b`` (o,), z-slopes ``B`` (o, nz). Returns ``n`` and the smallest ``(z - c)^T D (z - c)``.
+    ``b`` (o,), z-slopes ``B`` (o, nz). Returns ``n``, the smallest ``(z - c)^T D (z - c)`` and
+    the largest activation (0 when none is active).
     (Outputs go to the caller's buffers: each array a compiled function returns costs ~1.5 us.)
     """
     K, nz = C.shape
     d, o, m = theta.shape[1], theta.shape[2], A.shape[1]
     d2_min = np.inf
+    wmax = 0.0
     n = 0
     for k in range(K):
         acc = 0.0
@@ -50,6 +52,8 @@ def locate(z, C, D, thr, theta, idx, w, dz, A, b, B):  # pragma: no cover - comp
         if acc < thr:
             idx[n] = k
             w[n] = np.exp(-0.5 * acc)
+            if w[n] > wmax:
+                wmax = w[n]
             for j in range(nz):
                 dz[n, j] = z[j] - C[k, j]
             n += 1
@@ -72,7 +76,7 @@ def locate(z, C, D, thr, theta, idx, w, dz, A, b, B):  # pragma: no cover - comp
                 b[c] += f * th[m + j, c]
         for c in range(o):
             b[c] += wn * th[d - 1, c]
-    return n, d2_min
+    return n, d2_min, wmax
 
 
 @numba.njit(cache=True, fastmath=_FAST)

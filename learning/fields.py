@@ -60,6 +60,7 @@ class Local(NamedTuple):
         A: blended context coefficients, ``mu = A s + b``, shape (n_out, n_ctx).
         b: blended offset at ``z``, shape (n_out,).
         allocated: whether a field was allocated for this ``z``.
+        support: the largest activation at ``z`` [-] (0 where no field is active).
     """
 
     idx: np.ndarray
@@ -68,6 +69,7 @@ class Local(NamedTuple):
     A: np.ndarray
     b: np.ndarray
     allocated: bool
+    support: float = 0.0
 
     def predict(self, s: np.ndarray) -> np.ndarray:
         """Blended prediction ``A s + b``, shape (n_out,), for context ``s`` (n_ctx,)."""
@@ -129,6 +131,8 @@ class ReceptiveFields:
             raise InvalidValueError(f"expected n_ctx >= 0 and n_out >= 1, got {self.n_ctx}, {self.n_out}")
         self.n_z = len(widths)
         self.D_ = 1.0 / widths**2
+        self._d2_gen = -2.0 * math.log(self.w_gen)  # activation thresholds as bounds on (z - c)^T D (z - c)
+        self._d2_active = -2.0 * math.log(self.w_active)
         self.n_features = self.n_ctx + self.n_z + 1
         self.n_fields_ = 0
         self._alloc(max(int(self.capacity), 1))
@@ -163,34 +167,35 @@ class ReceptiveFields:
         """The active fields at ``z`` (allocating one first if none reaches ``w_gen``) and the
         blended affine model there. ``z`` shape (dz,)."""
         z = as_vector(z, self.n_z, "z")
-        idx, w, dz, A, b, B, d2_min = self._locate(z, allocate)
+        idx, w, dz, A, b, B, d2_min, wmax = self._locate(z, allocate)
         # max_k w_k < w_gen  <=>  min_k (z - c_k)^T D (z - c_k) > -2 ln w_gen
-        if allocate and d2_min > -2.0 * math.log(self.w_gen):
+        if allocate and d2_min > self._d2_gen:
             self._add_field(z, A, b, B)
-            idx, w, dz, A, b, B, d2_min = self._locate(z, False)
-            return Local(idx, w, dz, A, b, True)
-        return Local(idx, w, dz, A, b, False)
+            idx, w, dz, A, b, B, d2_min, wmax = self._locate(z, False)
+            return Local(idx, w, dz, A, b, True, wmax)
+        return Local(idx, w, dz, A, b, False, wmax)
 
     def _locate(self, z, need_min: bool):
-        """``(idx, w, dz, A, b, B, d2_min)``: active fields, their activations and offsets, the
-        blend ``mu = A s + b`` with z-slopes ``B``, and (if ``need_min``, else inf) the smallest
-        ``(z - c)^T D (z - c)``. Active: ``w_k > w_active``, i.e. ``d2_k < -2 ln w_active``."""
+        """``(idx, w, dz, A, b, B, d2_min, w_max)``: active fields, their activations and offsets,
+        the blend ``mu = A s + b`` with z-slopes ``B``, (if ``need_min``, else inf) the smallest
+        ``(z - c)^T D (z - c)``, and the largest activation (0: none active). Active:
+        ``w_k > w_active``, i.e. ``d2_k < -2 ln w_active``."""
         K = self.n_fields_
-        thr = -2.0 * math.log(self.w_active)
+        thr = self._d2_active
         m, nz, o = self.n_ctx, self.n_z, self.n_out
         kernels = _kernels()
         if kernels:
             idx, w, dz = np.empty(K, np.int64), np.empty(K), np.empty((K, nz))
             A, b, B = np.empty((o, m)), np.empty(o), np.empty((o, nz))
-            n, d2_min = kernels[0](z, self._centres_[:K], self.D_, thr, self._theta_, idx, w, dz, A, b, B)
-            return idx[:n], w[:n], dz[:n], A, b, B, d2_min
+            n, d2_min, wmax = kernels[0](z, self._centres_[:K], self.D_, thr, self._theta_, idx, w, dz, A, b, B)
+            return idx[:n], w[:n], dz[:n], A, b, B, d2_min, wmax
         diff = z - self._centres_[:K]
         d2 = (diff * diff) @ self.D_
         d2_min = float(d2.min()) if need_min and K else math.inf
         idx = np.flatnonzero(d2 < thr)
         k = len(idx)
         if k == 0:
-            return idx, np.empty(0), diff[idx], np.zeros((o, m)), np.zeros(o), np.zeros((o, nz)), d2_min
+            return idx, np.empty(0), diff[idx], np.zeros((o, m)), np.zeros(o), np.zeros((o, nz)), d2_min, 0.0
         w = np.exp(-0.5 * d2[idx])
         dz = diff[idx]
         wn = w / w.sum()
@@ -198,7 +203,7 @@ class ReceptiveFields:
         mean = (wn @ th.reshape(k, -1)).reshape(self.n_features, o)  # blended parameters
         # offset at z: sum_k wn_k theta_k^T [0; dz_k; 1]
         b = mean[-1] + (wn[:, None] * dz).ravel() @ th[:, m : m + nz].reshape(k * nz, o)
-        return idx, w, dz, mean[:m].T, b, mean[m : m + nz].T, d2_min
+        return idx, w, dz, mean[:m].T, b, mean[m : m + nz].T, d2_min, float(w.max())
 
     def _add_field(self, z, A, b, B) -> None:
         if self.n_fields_ == len(self._centres_):
@@ -212,6 +217,12 @@ class ReceptiveFields:
         self._r_[k] = 0.0
         self._n_updates_[k] = 0
         self.n_fields_ += 1
+
+    def effective_samples(self, idx) -> np.ndarray:
+        """Forgotten sum of sample weights ``m_k = R_k[-1, -1]`` of fields ``idx`` (the constant
+        feature's diagonal: ``sum_i w_k(z_i) omega_i prod_{j > i} lambda_{k,j}``, a count of samples
+        when every ``omega_i = 1``), shape like ``idx``; a copy (:mod:`learning.support`)."""
+        return self._R_[: self.n_fields_][np.asarray(idx, dtype=np.int64), -1, -1].copy()
 
     def predict(self, z, s) -> np.ndarray:
         """Blended prediction ``mu(z, s)``, shape (n_out,); no allocation, no update.

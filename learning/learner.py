@@ -280,8 +280,8 @@ class TaskAcceleration:
         snap = pending.snap
         y = pending.y if applied is None else as_vector(applied, learner.n, "applied torque")
         qacc = as_vector(qacc, learner.n, "qacc")  # NaN or inf: NonFiniteError, nothing stored
-        peak = float(np.max(np.abs(qacc)))
-        if peak > MAX_QACC:
+        # ||qacc||_2 bounds every entry: one dot product clears nearly every sample
+        if qacc.dot(qacc) > MAX_QACC * MAX_QACC and (peak := float(np.max(np.abs(qacc)))) > MAX_QACC:
             raise ObservationError(
                 f"qacc: expected a measured joint acceleration below {MAX_QACC:g} rad/s^2, got {peak:.3g}: "
                 "not a physical sample (a diverged simulation?); nothing was stored"
@@ -366,12 +366,31 @@ class OnlineRWR:
         """:meth:`predict` and its support (the largest active field's activation [-], 0 where
         none is active) from one pass over the fields."""
         local = self.fields.locate(self.inputs.z(snap), allocate=False)
-        return local.predict(self.inputs.context(s, snap)), (float(local.w.max()) if len(local.w) else 0.0)
+        return local.predict(self.inputs.context(s, snap)), local.support
 
     def support(self, snap) -> float:
         """Largest field activation at ``snap`` (0: no data near it) [-]."""
         w = self.fields.activations(self.inputs.z(snap))
         return float(w.max()) if len(w) else 0.0
+
+    def support_samples(self, snap) -> tuple[float, float]:
+        """Largest field activation ``w_max`` [-] at ``snap`` and the effective number of samples
+        behind the prediction there, ``n_eff = sum_k w_k m_k`` over the active fields (``m_k``
+        :meth:`~learning.fields.ReceptiveFields.effective_samples`; :mod:`learning.support`);
+        ``(0, 0)`` where no field is active. No allocation."""
+        local = self.fields.locate(self.inputs.z(snap), allocate=False)
+        if not len(local.w):
+            return 0.0, 0.0
+        return float(local.w.max()), float(local.w @ self.fields.effective_samples(local.idx))
+
+    def predict_samples(self, snap, s) -> tuple[np.ndarray, float, float]:
+        """:meth:`predict` with :meth:`support_samples` (``w_max``, ``n_eff``) from one pass over
+        the fields."""
+        local = self.fields.locate(self.inputs.z(snap), allocate=False)
+        u = local.predict(self.inputs.context(s, snap))
+        if not len(local.w):
+            return u, 0.0, 0.0
+        return u, float(local.w.max()), float(local.w @ self.fields.effective_samples(local.idx))
 
     def explore(self, snap, scale: float | None = None) -> np.ndarray:
         """One exploration draw at ``snap`` with scale ``scale`` (default ``config.sigma``)."""
@@ -387,7 +406,7 @@ class OnlineRWR:
         ``z`` if none reaches ``w_gen`` and remembers the command for :meth:`observe`."""
         local = self.fields.locate(self.inputs.z(snap))
         y = local.predict(self.inputs.context(s, snap))
-        self.last_support = float(local.w.max()) if len(local.w) else 0.0
+        self.last_support = local.support
         scale = self.sigma if scale is None else scale
         if explore and scale > 0:
             y = y + self.exploration.sample(self, snap, scale)

@@ -86,10 +86,11 @@ def real_view(value, shape: tuple, name: str) -> np.ndarray:
 def as_vector(value, n: int, name: str) -> np.ndarray:
     """``as_array`` for a vector of length ``n``, with a fast path for float64 arrays
     (it runs on every control step)."""
-    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (n,):
-        arr = value.copy()
-        if math.isfinite(arr.sum()):  # NaN and inf propagate into the sum
-            return arr
+    if type(value) is np.ndarray and value.dtype is _F64 and value.shape == (n,):
+        # NaN and inf propagate into the dot product (about half a sum's cost); a finite vector
+        # whose square overflows takes the full check below
+        if math.isfinite(value.dot(value)):
+            return value.copy()
     return as_array(value, (n,), name)
 
 

@@ -238,3 +238,18 @@ def test_compiled_and_numpy_paths_agree(path):
     fields_mod._KERNELS = compiled
     assert a.n_fields_ == b.n_fields_
     np.testing.assert_allclose(pa, pb, rtol=0, atol=1e-10 * (1 + np.abs(pb).max()))
+
+
+def test_the_support_of_a_location_is_its_largest_activation():
+    """``Local.support`` is max_k w_k over the active fields (both paths), 0 where none is active."""
+    rng = np.random.default_rng(2)
+    bank = _bank()
+    for _ in range(60):
+        bank.update(bank.locate(rng.normal(0, 0.3, 3)), rng.standard_normal(2), rng.standard_normal(2))
+    for z in rng.normal(0, 0.4, (40, 3)):
+        loc = bank.locate(z, allocate=False)
+        w = bank.activations(z)
+        assert loc.support == (loc.w.max() if len(loc.w) else 0.0)
+        # activations() sums (z - c)^T D (z - c) in another order: equal to rounding
+        assert abs(loc.support - (w.max() if w.max() > bank.w_active else 0.0)) <= 1e-14
+    assert bank.locate(np.full(3, 50.0), allocate=False).support == 0.0

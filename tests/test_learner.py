@@ -321,3 +321,14 @@ def test_the_learner_refuses_non_finite_or_absurd_observations_and_stores_nothin
     after = learner.fields.state()
     assert all(np.array_equal(before[k], after[k]) for k in before) and learner.samples == 0
     assert np.all(np.isfinite(learner.predict(snap, np.zeros(2))))
+
+
+def test_the_acceleration_bound_is_on_each_joint_not_on_the_norm():
+    """9e5 rad/s^2 on every joint: the norm (1.6e6) passes the bound of 1e6, no entry does."""
+    learner = make_learner(PLANAR3, seed=0)
+    learner.act(PLANAR3.kinematics(PLANAR3.q_home), np.zeros(2))
+    learner.observe(np.full(3, 9e5))
+    assert learner.samples == 1
+    learner.act(PLANAR3.kinematics(PLANAR3.q_home), np.zeros(2))
+    with pytest.raises(InvalidValueError, match="1.1e"):
+        learner.observe(np.array([0.0, -1.1e6, 0.0]))

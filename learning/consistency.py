@@ -383,12 +383,25 @@ def heldout(learner, references: dict, fallback: str = "nominal", stride: int = 
     return {"trajectories": rows, "aggregate": agg, "_logs": logs}
 
 
+def perturbation_scales(learner) -> tuple[float, float]:
+    """Per-joint standard deviations ``(dq [rad], dv [rad/s])`` of :func:`region_map`'s
+    perturbed states: one field width in the fields' metric spread over the field coordinates
+    (``q``, or ``q`` and ``qd``); 0.1 rad/s where the velocity is no field coordinate."""
+    cfg = learner.config
+    spread = 1.0 / math.sqrt(learner.fields.n_z)
+    dq = cfg.width_q * spread  # also for scaled inputs, z = q / width_q
+    return dq, (cfg.width_qd * spread if cfg.field_space == "q_qd" else 0.1)
+
+
 def region_map(learner, logs, region, n_states: int = 1000, seed=0, gains=None) -> dict:
     """Learned against analytic commands over the region, not only along curves: ``n_states``
     states, half of them taken from the analytic closed loops ``logs`` (``[(reference, Log)]``,
-    e.g. :func:`heldout`'s) and half perturbed copies of those (joint offsets and velocities of
-    the order of a field width, task accelerations [m/s^2] or velocities [m/s] drawn within the
-    region's caps instead of the reference's).
+    e.g. :func:`heldout`'s) and half perturbed copies of those: an offset of one field width in
+    the fields' own metric (``E[(z' - z)^T D (z' - z)] = 1``: each field coordinate moved by
+    ``width / sqrt(dim z)``, so the copy sits where a field centred on the original has
+    activation ``~exp(-1/2)``), a joint-velocity offset of 0.1 rad/s per joint where the velocity
+    is no field coordinate, and task accelerations [m/s^2] or velocities [m/s] drawn within the
+    region's caps instead of the reference's.
 
     Returns ``{"median", "p95", "supported_fraction", "median_supported", "states"}`` and, for a
     map over task position, ``"_x"`` (K, m), ``"_err"`` (K,), ``"_supported"`` (K,).
@@ -401,8 +414,7 @@ def region_map(learner, logs, region, n_states: int = 1000, seed=0, gains=None) 
         return {"median": None, "p95": None, "supported_fraction": None, "median_supported": None, "states": 0}
     picks = rng.choice(len(pool), size=n_states, replace=len(pool) < n_states)
     cfg = learner.config
-    dq = cfg.width_q  # [rad]: a field width (also for scaled inputs: z = q / width_q)
-    dv = cfg.width_qd if cfg.field_space == "q_qd" else 0.1  # [rad/s]
+    dq, dv = perturbation_scales(learner)
     xs, errs, sup = [], [], []
     rate = WeightedRate(cfg.weight) if learner.output == "velocity" else None
     for k, p in enumerate(picks):

@@ -332,3 +332,24 @@ def test_the_acceleration_bound_is_on_each_joint_not_on_the_norm():
     learner.act(PLANAR3.kinematics(PLANAR3.q_home), np.zeros(2))
     with pytest.raises(InvalidValueError, match="1.1e"):
         learner.observe(np.array([0.0, -1.1e6, 0.0]))
+
+
+@pytest.mark.parametrize("kind", ["osc", "resolved_velocity"])
+@pytest.mark.parametrize("robot", [PLANAR3, PANDA], ids=["planar3", "panda"])
+def test_region_map_perturbs_by_one_field_width_in_the_fields_metric(robot, kind):
+    """E[(z' - z)^T D (z' - z)] = 1 for the perturbation scales (a chi-square mean of the field
+    coordinates, each scaled by its width): over 4000 draws within 0.1 (5 standard errors)."""
+    from learning.consistency import perturbation_scales
+
+    learner = make_learner(robot, kind_config(kind, robot), seed=0)
+    dq, dv = perturbation_scales(learner)
+    rng = np.random.default_rng(3)
+    n, widths = robot.nv, learner.inputs.widths
+    snap = robot.kinematics(robot.q_home)
+    z0 = learner.inputs.z(snap)
+    d2 = []
+    for _ in range(4000):
+        moved = robot.kinematics(robot.q_home + dq * rng.standard_normal(n), dv * rng.standard_normal(n))
+        dz = (learner.inputs.z(moved) - z0) / widths
+        d2.append(dz @ dz)
+    assert abs(np.mean(d2) - 1.0) < 0.1

@@ -40,3 +40,22 @@ def test_plot_region_3d_and_bad_input(tmp_path):
         plot_region(R, refs, None, labels=["one"])
     with pytest.raises(ShapeError, match="dimension 2 or 3"):
         plot_region(Region([0.0], [1.0], 1.0, 1.0), [], None)
+
+
+def test_plot_region_map_returns_the_figure_and_writes_only_when_asked(tmp_path):
+    from opspace.experiments.plots import plot_region_map
+
+    rng = np.random.default_rng(0)
+    x = rng.uniform([1.1, 0.75], [1.9, 1.25], (50, 2))
+    report = {
+        "law": "khatib",
+        "region": {"center_m": [1.5, 1.0], "size_m": [0.8, 0.5]},
+        "_region_map": {"_x": x, "_err": rng.uniform(0, 0.1, 50), "_supported": rng.uniform(size=50) > 0.2,
+                        "median": 0.05, "supported_fraction": 0.8},  # fmt: skip
+        "heldout": {"trajectories": {"random0": {"median_rel_torque_err": 0.02}, "point": {"median_rel_torque_err": None}}},
+    }
+    fig = plot_region_map(report)
+    assert len(fig.axes) == 3 and not list(tmp_path.iterdir())  # map, colour bar, bars; no file
+    assert "supported 80 %" in fig.axes[0].get_title()
+    plot_region_map(report, tmp_path / "map.png")
+    assert (tmp_path / "map.png").stat().st_size > 1000

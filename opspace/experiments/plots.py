@@ -71,9 +71,10 @@ def _sibling(path, suffix: str):
     return p.with_name(p.stem + suffix + p.suffix)
 
 
-def plot_region_map(report: dict, path) -> None:
+def plot_region_map(report: dict, path=None):
     """The learned-vs-analytic error over the training region (task position, colour = relative
-    error, crosses: unsupported states) and the held-out trajectories' median errors, to ``path``."""
+    error, crosses: unsupported states) and the held-out trajectories' median errors: the
+    Figure, also written to ``path`` when given."""
     from matplotlib.patches import Rectangle
 
     rmap, region = report["_region_map"], report["region"]
@@ -97,7 +98,9 @@ def plot_region_map(report: dict, path) -> None:
     ax[1].set_xticks(range(len(rows)), names_t, rotation=60, fontsize=7)
     ax[1].set(ylabel=f"{key} [%]", title="held-out trajectories")
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    if path is not None:
+        fig.savefig(path, dpi=100)
+    return fig
 
 
 def plot_tracking(result, path, title: str = "") -> None:

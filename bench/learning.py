@@ -4,8 +4,9 @@ run so that the ratios hold across machines.
 
 For each robot (``planar3``, ``panda``) and learner kind -- ``learn_osc`` (torque learner,
 Khatib metric, the robot's tuned :func:`learning.learner.kind_config`) and ``learn_rv``
-(resolved-velocity learner) -- a learner is first trained on the robot's own schedule
-(:func:`opspace.experiments.learning.train_one`, shortened) so that its fields exist; then, from
+(resolved-velocity learner) -- a learner is first trained on the robot's own schedule with the
+figure-eight preset (:func:`opspace.experiments.learning.train_one`, shortened) so that its
+fields exist; then, from
 a state on the reference (the analytic loop's after two periods, at phase 0):
 
 * ``learner_step_us`` -- one learning step as it runs in the loop: the learned law with
@@ -69,10 +70,13 @@ def bench_kind(robot_name: str, kind: str, quick: bool = False) -> dict:
     reference = default_reference(robot)
     # the robot's schedule, its online phase cut to the hand-over and a few periods: the timings
     # need fields and statistics like a learner's, not a finished learner
-    first = plan(robot, Spec(kind=kind, second=False, ablation=False))
+    # the figure-eight preset: a learner that tracks the timed reference (the region default
+    # diverges on the 7-DoF arms within this budget; a diverged learner times nothing useful)
+    preset = dict(second=False, ablation=False, curriculum="figure8", heldout=0)
+    first = plan(robot, Spec(kind=kind, **preset))
     babble_s = min(first.babble_s, 20.0) if quick else first.babble_s
     track_s = first.hold_s + first.ramp_s + first.reference_period * (1 if quick else 3)
-    spec = Spec(kind=kind, minutes=(babble_s + track_s) / 60.0, babble_s=babble_s, second=False, ablation=False)
+    spec = Spec(kind=kind, minutes=(babble_s + track_s) / 60.0, babble_s=babble_s, **preset)
     p = plan(robot, spec)
     run = train_one(robot, p, "A", 0, p.babbling, p.config)
     learner = run.learner

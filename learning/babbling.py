@@ -175,6 +175,8 @@ class TransposeRate:
     same as Liegeois' law for W = I; its task-space map is wrong by ``I - g J J^T``, which the
     relabelled data correct."""
 
+    needs_dynamics = False
+
     def __call__(self, kin, A, xd_ref, qd0) -> RateCommand:
         g = 1.0 / np.linalg.eigvalsh(A @ A.T)[-1]
         return RateCommand(qd0 + g * (A.T @ (xd_ref - A @ qd0)), math.nan, math.nan, 0.0, math.nan)
@@ -211,6 +213,11 @@ class ExploringRate:
 
     def __init__(self, rate, learner) -> None:
         self.rate, self.learner = rate, learner
+
+    @property
+    def needs_dynamics(self) -> bool:
+        # the exploration of a velocity learner is white (no metric): only the rate may need M
+        return getattr(self.rate, "needs_dynamics", True)
 
     def __call__(self, kin, A, xd_ref, qd0) -> RateCommand:
         cmd = self.rate(kin, A, xd_ref, qd0)

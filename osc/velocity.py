@@ -195,6 +195,11 @@ class WeightedRate:
         self.weight = get_weight(weight)
         self.damping = None if damping is None else as_float(damping, "damping", low=0.0)
 
+    @property
+    def needs_dynamics(self) -> bool:
+        """Whether the rate needs ``M`` at its state (:meth:`robots.Robot.task_kinematics` suffices otherwise)."""
+        return self.weight.needs_model
+
     def __call__(self, kin, A, xd_ref, qd0) -> RateCommand:
         return weighted_rate(A, xd_ref, self.weight.inv_times(kin, A.T), qd0, self.damping)
 
@@ -220,7 +225,8 @@ class RateServo:
     r"""Resolved-velocity control on a torque-controlled arm, as a law object (the
     "velocity-based" operational-space control of Nakanishi et al. 2008). Each call:
 
-    1. kinematics at the integrated ``q_d``: ``xd_ref = xd_d + k (x_d - x(q_d))``;
+    1. kinematics at the integrated ``q_d``: ``xd_ref = xd_d + k (x_d - x(q_d))`` (the task
+       kinematics alone unless the rate source says ``needs_dynamics``);
     2. ``qd_d = rate(kin_d, A, xd_ref, qd0)`` with ``qd0 = -k0 (q_d - q_rest)`` (Liegeois'
        gradient of ``H = k0/2 ||q - q_rest||^2``); ``rate`` is :class:`WeightedRate` for the
        analytic law, or a learned rate law;
@@ -286,7 +292,11 @@ class RateServo:
             raise InvalidValueError("RateServo needs the reference target (x_d, xd_d) of the step")
         if self.q_d is None:
             self.q_d = snap.q.copy()
-        kin = self.robot.kinematics(self.q_d)
+        # the dynamics at q_d only for a rate that needs them (an unknown rate source: assume so)
+        if getattr(self.rate, "needs_dynamics", True):
+            kin = self.robot.kinematics(self.q_d)
+        else:
+            kin = self.robot.task_kinematics(self.q_d)
         cmd = self.rate(kin, *self.desired_rate(kin, task, target))
         qd_d = cmd.qd
         qdd_d = np.zeros_like(qd_d) if self._qd_prev is None else (qd_d - self._qd_prev) / self.dt

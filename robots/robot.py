@@ -238,7 +238,32 @@ class Robot:
         # classical acceleration at qdd = 0 needs a kinematic pass with a = 0 (about 1 us)
         pin.forwardKinematics(model, data, q, v, self._zero)
         Jdot_v6 = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector.copy()
-        for a in (q, v, M, Minv, h, g, J6, H, Jdot_v6):
+        for a in (M, Minv, h, g):
+            a.setflags(write=False)
+        return self._snapshot(q, v, J6, H, Jdot_v6, M, Minv, h, g)
+
+    def task_kinematics(self, q) -> Snapshot:
+        """The task kinematics alone at ``q`` at rest: a :class:`Snapshot` with ``x``, ``J``,
+        ``pos``, ``R`` as :meth:`kinematics` gives them (the same Pinocchio routines, the same
+        numbers), ``v`` and ``Jdot v`` zero, and ``M``, ``Minv``, ``h``, ``g`` None. For laws
+        that need no dynamics at a state, e.g. a rate law at the integrated ``q_d`` of
+        :class:`osc.velocity.RateServo` (about 3 us against 20 us for :meth:`kinematics`).
+
+        Raises:
+            ShapeError, NonFiniteError: for a bad ``q``.
+        """
+        q = as_vector(q, self.nv, "q")
+        model, data, fid = self.model, self.data, self.frame_id
+        pin.computeJointJacobians(model, data, q)
+        J6 = pin.getFrameJacobian(model, data, fid, _LWA)
+        if J6.ndim == 1:
+            J6 = J6.reshape(6, 1)
+        H = pin.updateFramePlacement(model, data, fid).homogeneous
+        return self._snapshot(q, self._zero.copy(), J6, H, np.zeros(6), None, None, None, None)
+
+    def _snapshot(self, q, v, J6, H, Jdot_v6, M, Minv, h, g) -> Snapshot:
+        """A read-only :class:`Snapshot` of fresh arrays (``M, Minv, h, g`` already read-only or None)."""
+        for a in (q, v, J6, H, Jdot_v6):
             a.setflags(write=False)
         pos, R = H[:3, 3], H[:3, :3]
         rows = self._rows

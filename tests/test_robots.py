@@ -252,3 +252,22 @@ def test_simulations_with_different_steps_do_not_interfere():
     robots.Simulation(robot, dt=5e-3)
     fine.step(np.zeros(3))
     assert fine.time == pytest.approx(1e-3, abs=1e-15)
+
+
+@pytest.mark.parametrize("name", robots.available())
+def test_task_kinematics_is_the_kinematics_without_dynamics(name):
+    """The same Pinocchio routines give the same numbers: x, J, pos, R equal bit for bit to
+    :meth:`Robot.kinematics` at rest, at 50 random configurations; no dynamics in it."""
+    robot = robots.load(name)
+    rng = np.random.default_rng(4)
+    for _ in range(50):
+        q = rng.uniform(robot.q_min, robot.q_max)
+        full, kin = robot.kinematics(q), robot.task_kinematics(q)
+        for field in ("q", "pos", "R", "J6", "x", "J", "Jdot_v", "v"):
+            assert np.array_equal(getattr(full, field), getattr(kin, field)), field
+        assert kin.M is None and kin.Minv is None and kin.h is None and kin.g is None
+        assert not kin.J.flags.writeable
+    with pytest.raises(ShapeError):
+        robot.task_kinematics(np.zeros(robot.nv + 1))
+    with pytest.raises(NonFiniteError):
+        robot.task_kinematics(np.full(robot.nv, np.nan))

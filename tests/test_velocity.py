@@ -12,6 +12,7 @@ from osc.identities import IDENTITIES, make_case
 from osc.velocity import (
     LAMBDA_MAX_RATE,
     RateServo,
+    WeightedRate,
     damped_least_squares,
     pseudoinverse_rate,
     resolved_velocity,
@@ -116,3 +117,28 @@ def test_bad_inputs():
         damped_least_squares(snap.J, np.zeros(3), -1.0)
     with pytest.raises(InvalidValueError, match="servo_kp"):
         RateServo(robot, servo_kp=np.nan)
+
+
+class _NeedsDynamics:
+    """A rate source that asks for the full snapshot at ``q_d`` (what an unknown one gets)."""
+
+    def __init__(self, rate):
+        self.rate = rate
+
+    def __call__(self, kin, A, xd_ref, qd0):
+        assert kin.M is not None
+        return self.rate(kin, A, xd_ref, qd0)
+
+
+@pytest.mark.parametrize("name", ["planar3", "panda"])
+def test_the_servo_needs_no_dynamics_at_q_d_for_the_identity_weight(name):
+    """W = I needs only x and J at q_d: the servo then runs on the task kinematics, and its
+    closed loop is the same to the last bit as with the full snapshot; W = M asks for M."""
+    robot = ROBOTS[name]
+    assert not WeightedRate("identity").needs_dynamics and WeightedRate("inertia").needs_dynamics
+    target = Constant(robot.kinematics(robot.q_home).x + 0.02)
+    logs = []
+    for rate in (WeightedRate("identity"), _NeedsDynamics(WeightedRate("identity"))):
+        sim = robots.Simulation(robot)
+        logs.append(robots.rollout(sim, Controller(robot, RateServo(robot, rate), target), 0.2))
+    assert np.array_equal(logs[0].u, logs[1].u) and np.array_equal(logs[0].q, logs[1].q)

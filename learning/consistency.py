@@ -300,6 +300,7 @@ def evaluate(
         else joint_deviation(loops.learned.log, loops.analytic.log),
         "time_to_divergence_s": 0.0 if loops.learned is None else time_to_divergence(loops.learned),
         "n_receptive_fields": learner.fields.n_fields_,
+        "model_bytes": learner.fields.nbytes,
         "unsupported_fraction": None if loops.learned is None else loops.learned.metrics.get("unsupported_fraction"),
         "fallback_fraction": None if loops.learned is None else loops.learned.metrics.get("fallback_fraction"),
     }

@@ -157,6 +157,13 @@ class ReceptiveFields:
     theta_ = property(lambda self: _ro(self._theta_[: self.n_fields_]))
     n_updates_ = property(lambda self: _ro(self._n_updates_[: self.n_fields_]))
 
+    @property
+    def nbytes(self) -> int:
+        """Memory [bytes] of the learned state of the allocated fields (centres, parameters,
+        initial parameters, statistics, counts; the spare capacity of the arrays not counted)."""
+        K, d, o = self.n_fields_, self.n_features, self.n_out
+        return 8 * K * (self.n_z + 3 * d * o + d * d + 1)
+
     def activations(self, z) -> np.ndarray:
         """``w_k(z)`` of every field, shape (K,)."""
         z = as_vector(z, self.n_z, "z")
@@ -223,6 +230,32 @@ class ReceptiveFields:
         feature's diagonal: ``sum_i w_k(z_i) omega_i prod_{j > i} lambda_{k,j}``, a count of samples
         when every ``omega_i = 1``), shape like ``idx``; a copy (:mod:`learning.support`)."""
         return self._R_[: self.n_fields_][np.asarray(idx, dtype=np.int64), -1, -1].copy()
+
+    def samples_at(self, local: Local, s) -> np.ndarray:
+        r"""The number of samples behind each active field's prediction at its query,
+        ``n_k = 1 / (phi_k^T (R_k + rho I)^{-1} phi_k)`` with ``phi_k = [s; z - c_k; 1]``, shape (k,)
+        (0 for fields below ``w_update``, which are never fitted to the query's data).
+
+        ``sigma^2 phi^T (R + rho I)^{-1} phi`` is the variance of a ridge least-squares
+        prediction at ``phi`` (``sigma^2`` the noise variance), so ``n_k`` is the count of samples
+        at ``phi`` that would pin it as well (Cook & Weisberg 1982, "Residuals and Influence in
+        Regression", the leverage): ``m_k`` (:meth:`effective_samples`) at the centre of the
+        field's data, a count of ``rho`` where ``phi`` leaves the span of what the field saw
+        (the prediction is then its initial extrapolation)."""
+        s = as_vector(s, self.n_ctx, "s")
+        sel = local.w > self.w_update
+        out = np.zeros(len(local.idx))
+        if not sel.any():
+            return out
+        idx, dz = local.idx[sel], local.dz[sel]
+        phi = np.empty((len(idx), self.n_features))
+        phi[:, : self.n_ctx] = s
+        phi[:, self.n_ctx : -1] = dz
+        phi[:, -1] = 1.0
+        A = self._R_[idx] + self.ridge * np.eye(self.n_features)
+        x = np.linalg.solve(A, phi[:, :, None])[:, :, 0]
+        out[sel] = 1.0 / np.maximum(np.einsum("ki,ki->k", phi, x), 1e-300)
+        return out
 
     def predict(self, z, s) -> np.ndarray:
         """Blended prediction ``mu(z, s)``, shape (n_out,); no allocation, no update.

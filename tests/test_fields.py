@@ -253,3 +253,14 @@ def test_the_support_of_a_location_is_its_largest_activation():
         # activations() sums (z - c)^T D (z - c) in another order: equal to rounding
         assert abs(loc.support - (w.max() if w.max() > bank.w_active else 0.0)) <= 1e-14
     assert bank.locate(np.full(3, 50.0), allocate=False).support == 0.0
+
+
+def test_nbytes_counts_the_learned_arrays_of_the_allocated_fields():
+    """nbytes equals the size of the saved state's per-field arrays (an independent count)."""
+    rng = np.random.default_rng(6)
+    bank = _bank()
+    for _ in range(30):
+        bank.update(bank.locate(rng.normal(0, 0.5, 3)), rng.standard_normal(2), rng.standard_normal(2))
+    state = bank.state()
+    per_field = sum(state[f"rf_{k}"].nbytes for k in bank.STATE)
+    assert bank.n_fields_ > 3 and bank.nbytes == per_field

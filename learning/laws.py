@@ -21,7 +21,7 @@ import numpy as np
 
 from osc.laws import PointwiseOptimal
 from osc.velocity import RateCommand, RateServo
-from robots.errors import UnknownNameError
+from robots.errors import InvalidValueError, UnknownNameError
 
 
 class LearnedCommand(NamedTuple):
@@ -31,14 +31,17 @@ class LearnedCommand(NamedTuple):
         u: joint torques [N m], shape (n,).
         support: the largest active field's activation at the state [-] (0: no data near it).
         supported: ``support >= w_min`` (the allocation threshold by default: where a learning
-            learner would allocate a new field, there are no data).
+            learner would allocate a new field, there are no data) and ``n_eff >= n_min``.
         fallback: the command is the fallback law's (the state was not supported).
+        n_eff: the effective number of samples behind the prediction, ``sum_k w_k m_k`` over the
+            active fields (:mod:`learning.support`; NaN where it was not computed).
     """
 
     u: np.ndarray
     support: float
     supported: bool
     fallback: bool
+    n_eff: float = math.nan
 
 
 FALLBACKS = ("nominal", "posture", "none")
@@ -53,6 +56,14 @@ class LearnedTorque:
     learned law is not supported (:data:`FALLBACKS`). ``u1`` goes only to the ``"posture"``
     fallback (the learner's own posture is in its reward).
 
+    A state is supported when the largest activation reaches ``w_min`` and, with a maturity
+    threshold ``n_min > 0``, the effective number of samples behind the prediction,
+    ``n_eff = sum_k w_k m_k`` (``m_k`` field k's forgotten sum of sample weights,
+    :mod:`learning.support`), reaches ``n_min``: a field allocated a moment ago is centred on
+    the state (``w = 1``) but fitted to almost nothing, its model the extrapolation of its
+    neighbours it was initialised with. RFWR trusts a field's prediction by its accumulated
+    weight in the same way (Schaal & Atkeson 1998, Neural Computation 10(8), Sec. 2.3).
+
     Args:
         learner: a torque :class:`~learning.learner.OnlineRWR`.
         explore: the learner's behaviour while learning (exploration, allocation); with a
@@ -60,40 +71,69 @@ class LearnedTorque:
             as samples like babbling) instead of a field allocated from extrapolation.
         fallback: one of :data:`FALLBACKS`.
         w_min: support threshold [-] (default the fields' ``w_gen``).
+        n_min: maturity threshold >= 0 on ``n_eff``, in units of the sample weight (default 0:
+            the activation alone decides).
+        context: count the samples behind each field's prediction at the query's context
+            (:meth:`~learning.fields.ReceptiveFields.samples_at`, few where the task acceleration
+            or joint velocity leaves what the field saw) instead of its mass ``m_k``.
     """
 
-    def __init__(self, learner, explore: bool = False, fallback: str = "none", w_min: float | None = None) -> None:
+    def __init__(
+        self,
+        learner,
+        explore: bool = False,
+        fallback: str = "none",
+        w_min: float | None = None,
+        n_min: float = 0.0,
+        context: bool = False,
+    ) -> None:
         if fallback not in FALLBACKS:
             raise UnknownNameError("fallback", fallback, FALLBACKS)
+        n_min = float(n_min)
+        if not (math.isfinite(n_min) and n_min >= 0):
+            raise InvalidValueError(f"n_min: expected a finite number of samples >= 0, got {n_min}")
         self.learner, self.explore, self.fallback = learner, explore, fallback
         self.metric = learner.metric
         self.w_min = learner.fields.w_gen if w_min is None else float(w_min)
+        self.n_min, self.context = n_min, bool(context)
         self._nominal = PointwiseOptimal(learner.metric) if fallback == "nominal" else None
         self.reset()
 
     def reset(self) -> None:
         self.steps = self.unsupported = self.fallbacks = 0
 
+    def _supported(self, w: float, n_eff: float) -> bool:
+        return w >= self.w_min and n_eff >= self.n_min
+
     def __call__(self, snap, task, xdd_ref, u1=None, target=None) -> LearnedCommand:
+        self.steps += 1
         if self.explore:
+            n_eff = math.nan
             if self.fallback != "none":  # behaviour in new states: the fallback, explored and recorded
-                w = self.learner.support(snap)  # before act() would allocate a field here
-                if w < self.w_min:
+                if self.n_min > 0:
+                    _, w, n_eff = self.learner.predict_samples(snap, xdd_ref, self.context)
+                else:
+                    w = self.learner.support(snap)  # before act() would allocate a field here
+                if not self._supported(w, 0.0 if math.isnan(n_eff) else n_eff):
+                    self.unsupported += 1
+                    self.fallbacks += 1
                     u = self._fallback(snap, task, xdd_ref, u1) + self.learner.explore(snap)
                     self.learner.record(snap, u)
-                    return LearnedCommand(u, w, False, True)
+                    return LearnedCommand(u, w, False, True, n_eff)
             u = self.learner.act(snap, xdd_ref)
             w = self.learner.last_support
-            return LearnedCommand(u, w, w >= self.w_min, False)
-        u, w = self.learner.predict_supported(snap, xdd_ref)
-        self.steps += 1
-        if w >= self.w_min:
-            return LearnedCommand(u, w, True, False)
+            return LearnedCommand(u, w, w >= self.w_min, False, n_eff)
+        if self.n_min > 0:
+            u, w, n_eff = self.learner.predict_samples(snap, xdd_ref, self.context)
+        else:
+            (u, w), n_eff = self.learner.predict_supported(snap, xdd_ref), math.nan
+        if self._supported(w, 0.0 if math.isnan(n_eff) else n_eff):
+            return LearnedCommand(u, w, True, False, n_eff)
         self.unsupported += 1
         if self.fallback == "none":
-            return LearnedCommand(u, w, False, False)
+            return LearnedCommand(u, w, False, False, n_eff)
         self.fallbacks += 1
-        return LearnedCommand(self._fallback(snap, task, xdd_ref, u1), w, False, True)
+        return LearnedCommand(self._fallback(snap, task, xdd_ref, u1), w, False, True, n_eff)
 
     def _fallback(self, snap, task, xdd_ref, u1) -> np.ndarray:
         if self.fallback == "nominal":
@@ -106,12 +146,14 @@ class LearnedTorque:
         return {"unsupported_fraction": self.unsupported / n, "fallback_fraction": self.fallbacks / n}
 
     def __repr__(self) -> str:
-        return f"LearnedTorque(explore={self.explore}, fallback={self.fallback!r})"
+        return f"LearnedTorque(explore={self.explore}, fallback={self.fallback!r}, n_min={self.n_min:g})"
 
 
 class LearnedRate:
     """The rate source ``qd = mu(q_d, xd_ref)`` [rad/s] of a velocity learner for
     :class:`osc.velocity.RateServo`."""
+
+    needs_dynamics = False  # the fields live on q_d; exploration is white
 
     def __init__(self, learner, explore: bool = False) -> None:
         self.learner, self.explore = learner, explore
@@ -130,10 +172,11 @@ def rate_servo(learner, rate, k: float, dt: float = 1e-3) -> RateServo:
     return RateServo(learner.robot, rate, k, learner.config.k0, learner.q_rest, dt=dt)
 
 
-def learned_law(learner, explore: bool = False, k: float = 20.0, dt: float = 1e-3, fallback: str = "none"):
-    """The law of ``learner``: :class:`LearnedTorque` (with ``fallback`` where unsupported), or
-    for a velocity learner :class:`LearnedRate` through :func:`rate_servo` (task gain ``k``
-    [1/s])."""
+def learned_law(learner, explore: bool = False, k: float = 20.0, dt: float = 1e-3, fallback: str = "none",
+                n_min: float = 0.0, context: bool = False):  # fmt: skip
+    """The law of ``learner``: :class:`LearnedTorque` (with ``fallback`` where unsupported, a state
+    supported from ``n_min`` effective samples on), or for a velocity learner :class:`LearnedRate`
+    through :func:`rate_servo` (task gain ``k`` [1/s])."""
     if learner.output == "velocity":
         return rate_servo(learner, LearnedRate(learner, explore), k, dt)
-    return LearnedTorque(learner, explore, fallback)
+    return LearnedTorque(learner, explore, fallback, n_min=n_min, context=context)

@@ -383,14 +383,18 @@ class OnlineRWR:
             return 0.0, 0.0
         return float(local.w.max()), float(local.w @ self.fields.effective_samples(local.idx))
 
-    def predict_samples(self, snap, s) -> tuple[np.ndarray, float, float]:
+    def predict_samples(self, snap, s, context: bool = False) -> tuple[np.ndarray, float, float]:
         """:meth:`predict` with :meth:`support_samples` (``w_max``, ``n_eff``) from one pass over
-        the fields."""
+        the fields; with ``context``, ``n_eff = sum_k w_k n_k`` counts the samples behind each
+        field's prediction at this very context (:meth:`~learning.fields.ReceptiveFields.samples_at`:
+        few where the context leaves what the field saw)."""
         local = self.fields.locate(self.inputs.z(snap), allocate=False)
-        u = local.predict(self.inputs.context(s, snap))
+        ctx = self.inputs.context(s, snap)
+        u = local.predict(ctx)
         if not len(local.w):
             return u, 0.0, 0.0
-        return u, float(local.w.max()), float(local.w @ self.fields.effective_samples(local.idx))
+        n = self.fields.samples_at(local, ctx) if context else self.fields.effective_samples(local.idx)
+        return u, float(local.w.max()), float(local.w @ n)
 
     def explore(self, snap, scale: float | None = None) -> np.ndarray:
         """One exploration draw at ``snap`` with scale ``scale`` (default ``config.sigma``)."""

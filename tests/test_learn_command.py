@@ -98,9 +98,40 @@ def test_second_learner_and_ablation_on_the_panda(capsys):
         (["--robot", "planar3", "--null-amplitude", "0.2"], "null_amplitude"),
         (["--save", "no/such/folder/m.npz"], "does not exist"), (["--plot", "out.txt"], ".png"),
         (["--robot", "planar3", "--urdf", XARM, "--frame", "link_eef"], "not both"),
+        (["--maturity", "-1"], "--maturity"), (["--maturity", "nan"], "--maturity"),
     ],
 )  # fmt: skip
 def test_bad_arguments_exit_2_with_one_line_before_any_work(capsys, argv, match):
     assert main(["learn", "--quiet", *argv]) == 2
     err = capsys.readouterr().err.strip()
     assert match in err and len(err.splitlines()) == 1, err
+
+
+def test_region_schedule_keys_apply_over_the_region_only_and_the_spec_overrides_them():
+    # [learner.osc.region] may carry schedule keys (train fallback, maturity, babbling reference)
+    # besides learner settings: the panda's apply to the region curriculum, never to the preset
+    from opspace.experiments.learning import SCHEDULE_DEFAULTS, Spec, plan
+    from robots.errors import InvalidValueError, UnknownNameError
+
+    panda = robots.load("panda")
+    table = panda.defaults.learner["osc"]["region"]
+    region = plan(panda, Spec(curriculum="region"))
+    preset = plan(panda, Spec(curriculum="figure8"))
+    assert region.train_fallback == table["train_fallback"] and region.maturity == table["maturity"]
+    assert region.maturity_context == table["maturity_context"]
+    assert region.config.width_q == table["width_q"]
+    assert (preset.train_fallback, preset.maturity, preset.maturity_context) == ("none", 0.0, False)
+    assert preset.schedule["babble_reference"] == SCHEDULE_DEFAULTS["babble_reference"]
+    assert preset.config.width_q == panda.defaults.learner["osc"]["width_q"]
+    mine = plan(panda, Spec(train_fallback="posture", maturity=5.0, maturity_context=False, babble_reference="region"))
+    assert (mine.train_fallback, mine.maturity, mine.maturity_context) == ("posture", 5.0, False)
+    assert mine.schedule["babble_reference"] == "region"
+    # planar3's region table holds a learner setting only: its schedule is the default one
+    p3 = plan(robots.load("planar3"), Spec())
+    assert (p3.train_fallback, p3.maturity, p3.schedule["babble_reference"]) == ("none", 0.0, "default")
+    with pytest.raises(InvalidValueError, match="maturity"):
+        plan(panda, Spec(maturity=-1.0))
+    with pytest.raises(UnknownNameError, match="babble reference"):
+        plan(panda, Spec(babble_reference="everywhere"))
+    with pytest.raises(UnknownNameError, match="train fallback"):
+        plan(panda, Spec(train_fallback="analytic"))

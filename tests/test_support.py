@@ -106,3 +106,93 @@ def test_bad_arguments():
         support(bank, np.zeros(3), n_min=-1.0)
     with pytest.raises(ShapeError, match="mass"):
         support(bank, np.zeros(3), mass=np.zeros(2))
+
+
+# -- maturity: the learned law trusts a state only from n_min effective samples on ----------------
+def _still_learner(lam=0.999):
+    """A planar3 learner without reward weighting (every sample weight omega = 1) and without
+    exploration, at a fixed state: the mass behind its prediction has a closed form."""
+    import robots
+    from learning.learner import kind_config, make_learner
+
+    robot = robots.load("planar3")
+    cfg = kind_config("osc", robot, reward=False, sigma=0.0, forgetting=lam)
+    learner = make_learner(robot, cfg, seed=0)
+    snap = robot.kinematics(robot.q_home + 0.1, np.full(robot.nv, 0.2))
+    return robot, learner, snap
+
+
+@pytest.mark.parametrize("n_min", [0.0, 1.0, 10.0, 40.5])
+def test_maturity_hands_immature_states_to_the_nominal_law_until_n_eff_reaches_n_min(n_min):
+    from learning.laws import LearnedTorque
+    from osc import PointwiseOptimal
+    from osc.tasks import default_task
+
+    lam = 0.999
+    robot, learner, snap = _still_learner(lam)
+    law = LearnedTorque(learner, explore=True, fallback="nominal", n_min=n_min)
+    nominal = PointwiseOptimal(learner.metric)
+    task = default_task(robot)
+    xdd = np.array([0.3, -0.2])
+    qacc = np.array([1.0, -2.0, 0.5])
+    # the field is allocated at snap by the first record() (w = 1 from then on); after k
+    # observations of omega = 1 at its centre its mass is (1 - lam^k) / (1 - lam)
+    first_learned = 0 if n_min == 0 else next(k for k in range(1, 10**4) if (1 - lam**k) / (1 - lam) >= n_min)
+    first_learned = max(first_learned, 1)  # the empty bank (w = 0) always falls back once
+    for k in range(first_learned + 3):
+        cmd = law(snap, task, xdd)
+        mass = (1 - lam**k) / (1 - lam)
+        if n_min > 0 and k > 0:
+            assert cmd.n_eff == pytest.approx(mass, rel=1e-12), k
+        assert cmd.fallback == (k < first_learned), (k, cmd)
+        if cmd.fallback:
+            want = nominal(snap, task, xdd, learner.posture(snap)).u
+            np.testing.assert_allclose(cmd.u, want, rtol=1e-12, atol=1e-12)
+        else:
+            np.testing.assert_allclose(cmd.u, learner.predict(snap, xdd), rtol=1e-12, atol=1e-9)
+        learner.observe(qacc, snap)
+    assert learner.fields.n_fields_ == 1 and law.summary()["fallback_fraction"] == pytest.approx(first_learned / (first_learned + 3))
+    # the pure law (no exploration, no learning) applies the same threshold
+    mass = field_mass(learner.fields)[0]
+    assert learner.fields.effective_samples([0])[0] == mass
+    w, n_eff = learner.support_samples(snap)
+    assert w == pytest.approx(1.0) and n_eff == pytest.approx(mass, rel=1e-14)
+    above = LearnedTorque(learner, fallback="nominal", n_min=mass * 1.001)(snap, task, xdd)
+    below = LearnedTorque(learner, fallback="nominal", n_min=mass * 0.999)(snap, task, xdd)
+    assert above.fallback and not above.supported and above.n_eff == pytest.approx(mass)
+    assert not below.fallback and below.supported
+    np.testing.assert_allclose(below.u, learner.predict(snap, xdd), rtol=1e-12, atol=1e-9)
+
+
+def test_maturity_threshold_is_checked():
+    from learning.laws import LearnedTorque
+
+    _, learner, _ = _still_learner()
+    for bad in (-1.0, float("nan"), float("inf")):
+        with pytest.raises(InvalidValueError, match="n_min"):
+            LearnedTorque(learner, fallback="nominal", n_min=bad)
+
+
+def test_samples_at_a_context_is_the_ridge_leverage_count():
+    # m samples at one feature vector phi0 = [s0; 0; 1]: by Sherman-Morrison
+    # phi0^T (m phi0 phi0^T + rho I)^{-1} phi0 = |phi0|^2 / (rho + m |phi0|^2), so n = m + rho / |phi0|^2
+    lam, n, rho = 0.999, 300, 1e-2
+    bank = _bank(forgetting=lam, ridge=rho)
+    c = np.zeros(3)
+    bank.locate(c)
+    s0 = np.array([0.7, -1.2])
+    for _ in range(n):
+        bank.update(bank.locate(c, allocate=False), s0, np.array([0.5]), 1.0)
+    m = (1 - lam**n) / (1 - lam)
+    local = bank.locate(c, allocate=False)
+    phi0 = np.r_[s0, 0.0, 0.0, 0.0, 1.0]
+    assert bank.samples_at(local, s0)[0] == pytest.approx(m + rho / (phi0 @ phi0), rel=1e-9)
+    assert bank.effective_samples([0])[0] == pytest.approx(m, rel=1e-12)
+    # a context the field never saw (s orthogonal to s0): the prediction there rests on the prior
+    s1 = np.array([1.2, 0.7])
+    assert bank.samples_at(local, s1)[0] < 0.1
+    # a field below w_update is not counted
+    far = bank.locate(np.array([0.0, 0.55, 0.0]), allocate=False)  # w = exp(-0.5 * 25 * 0.3025) = 0.023
+    assert far.w[0] > bank.w_update and bank.samples_at(far, s0)[0] > 0
+    farther = bank.locate(np.array([0.0, 0.7, 0.0]), allocate=False)  # w = 0.0022 < w_update = 0.01
+    assert len(farther.w) == 1 and bank.samples_at(farther, s0)[0] == 0.0

@@ -58,8 +58,20 @@ def add_arguments(p) -> None:
     p.add_argument("--heldout", type=int, default=10, help="random held-out trajectories of the region evaluated (default 10)")
     p.add_argument("--fallback", choices=("nominal", "posture", "none"), default="nominal",
                    help="what the learned law does where it has no support, in the held-out evaluation (default nominal)")  # fmt: skip
-    p.add_argument("--train-fallback", choices=("nominal", "posture", "none"), default="none",
-                   help="while learning online, drive unsupported states with this law instead of an extrapolated field (default none)")  # fmt: skip
+    p.add_argument("--train-fallback", choices=("nominal", "posture", "none"),
+                   help="while learning online, drive unsupported states with this law instead of an extrapolated field "
+                        "(default: the robot's schedule; none unless it says otherwise)")  # fmt: skip
+    p.add_argument("--maturity", type=float, metavar="N",
+                   help="with a train fallback, trust a state only from N effective samples behind its prediction "
+                        "(default: the robot's schedule; 0: the activation alone)")  # fmt: skip
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--maturity-context", dest="maturity_context", action="store_true", default=None,
+                   help="count the samples behind a prediction at its context (task acceleration, joint velocity)")  # fmt: skip
+    g.add_argument("--no-maturity-context", dest="maturity_context", action="store_false",
+                   help="count each field's samples wherever they were (default: the robot's schedule)")  # fmt: skip
+    p.add_argument("--babble-reference", choices=("default", "region"),
+                   help="what the babbler tracks: the robot's reference or random references of its region "
+                        "(default: the robot's schedule)")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print the JSON report (otherwise a table)")
     p.add_argument("--plot", metavar="FILE.png", help="write learning curves, paths, joints and errors")
     p.add_argument("--save", metavar="FILE.npz", help="save learner A (then: opspace track --law learned --model FILE)")
@@ -118,6 +130,8 @@ def spec_of(args):
     if args.null_amplitude is not None:
         positive(args.null_amplitude, "--null-amplitude")
     positive(args.heldout, "--heldout", integer=True, allow_zero=True)
+    if args.maturity is not None:
+        positive(args.maturity, "--maturity", allow_zero=True)
     return Spec(
         kind=args.law,
         metric=args.metric,
@@ -139,6 +153,9 @@ def spec_of(args):
         heldout=args.heldout,
         fallback=args.fallback,
         train_fallback=args.train_fallback,
+        maturity=args.maturity,
+        maturity_context=args.maturity_context,
+        babble_reference=args.babble_reference,
     )
 
 

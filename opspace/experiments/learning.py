@@ -60,8 +60,19 @@ SCHEDULE_DEFAULTS = {
     "compare": False,
     "probe_s": 60.0,
     "babble_noise_by_metric": {},
+    "train_fallback": "none",
+    "maturity": 0.0,
+    "maturity_context": False,
+    "babble_reference": "default",
 }
-"""Schedule keys of ``[learner.<kind>.schedule]`` and their defaults (a user's arm gets these)."""
+"""Schedule keys of ``[learner.<kind>.schedule]`` and their defaults (a user's arm gets these).
+``[learner.<kind>.region]`` may set schedule keys too (besides learner settings): they apply
+when training over the region. ``train_fallback`` and ``maturity``: the online phase's behaviour
+in unsupported states, its maturity threshold and whether the samples are counted at the
+query's context (:class:`Spec`); ``babble_reference``: what the
+babbler tracks, ``"default"`` (the robot's reference) or ``"region"`` (a seeded curriculum of
+random references of the training region, another seed than the online phase's)."""
+BABBLE_REFERENCES = ("default", "region")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -95,7 +106,17 @@ class Spec:
         train_fallback: the behaviour in unsupported states while learning online: ``"none"``
             (the learned law, a new field allocated by extrapolation), ``"nominal"`` or
             ``"posture"`` (that law, explored and recorded; the nominal one uses the nominal
-            model's ``h``, so the behaviour is then not model-free, the learned law still is).
+            model's ``h``, so the behaviour is then not model-free, the learned law still is);
+            None: the schedule's (``train_fallback``, default ``"none"``).
+        maturity: with a ``train_fallback``, a state counts as supported while learning online
+            only once the effective number of samples behind the prediction reaches this
+            (:class:`~learning.laws.LearnedTorque` ``n_min``; 0: the activation alone); None: the
+            schedule's (``maturity``, default 0).
+        maturity_context: count the samples behind the prediction at the query's context (task
+            acceleration, joint velocity: :meth:`learning.fields.ReceptiveFields.samples_at`)
+            rather than each field's mass; None: the schedule's (``maturity_context``, default False).
+        babble_reference: what the babbler tracks, ``"default"`` or ``"region"``
+            (:data:`SCHEDULE_DEFAULTS`); None: the schedule's.
     """
 
     kind: str = "osc"
@@ -117,7 +138,10 @@ class Spec:
     curriculum: str = "region"
     heldout: int = HELDOUT_TRAJECTORIES
     fallback: str = "nominal"
-    train_fallback: str = "none"
+    train_fallback: str | None = None
+    maturity: float | None = None
+    maturity_context: bool | None = None
+    babble_reference: str | None = None
 
 
 @dataclasses.dataclass
@@ -138,6 +162,9 @@ class Plan:
     ramp_s: float
     second: bool
     ablation: bool
+    train_fallback: str = "none"
+    maturity: float = 0.0
+    maturity_context: bool = False
 
 
 def plan(robot, spec: Spec, urdf: dict | None = None) -> Plan:
@@ -149,14 +176,15 @@ def plan(robot, spec: Spec, urdf: dict | None = None) -> Plan:
         raise UnknownNameError("learner kind", spec.kind, KINDS)
     if spec.curriculum not in CURRICULA:
         raise UnknownNameError("curriculum", spec.curriculum, CURRICULA)
-    for name in ("fallback", "train_fallback"):
-        if getattr(spec, name) not in FALLBACKS:
-            raise UnknownNameError(name.replace("_", " "), getattr(spec, name), FALLBACKS)
+    if spec.fallback not in FALLBACKS:
+        raise UnknownNameError("fallback", spec.fallback, FALLBACKS)
     if isinstance(spec.heldout, bool) or not isinstance(spec.heldout, int) or spec.heldout < 0:
         raise InvalidValueError(f"heldout: expected an integer >= 0 trajectories, got {spec.heldout!r}")
     tables = robot.defaults.learner.get(spec.kind, {})
     schedule = {**SCHEDULE_DEFAULTS, **({"babbler": "rate", "babble_s": 20.0, "probe_s": 20.0} if spec.kind == "resolved_velocity" else {})}
     schedule.update(tables.get("schedule", {}))
+    region_table = tables.get("region", {}) if spec.curriculum == "region" else {}
+    schedule.update({k: v for k, v in region_table.items() if k in SCHEDULE_DEFAULTS})
     unknown = set(schedule) - set(SCHEDULE_DEFAULTS)
     if unknown:
         raise UnknownNameError("schedule key", sorted(unknown)[0], tuple(SCHEDULE_DEFAULTS))
@@ -183,7 +211,7 @@ def plan(robot, spec: Spec, urdf: dict | None = None) -> Plan:
     babbling_fields = {k: (tuple(v) if isinstance(v, list) else v) for k, v in babbling_fields.items()}
     if spec.null_amplitude is not None:
         babbling_fields["null_amplitude"] = spec.null_amplitude
-    region_settings = tables.get("region", {}) if spec.curriculum == "region" else {}
+    region_settings = {k: v for k, v in region_table.items() if k not in SCHEDULE_DEFAULTS}
     overrides = {**region_settings, **settings, **spec.overrides}
     if spec.kind == "osc":
         overrides["metric"] = get_metric(spec.metric or "khatib").name
@@ -212,13 +240,27 @@ def plan(robot, spec: Spec, urdf: dict | None = None) -> Plan:
     babble_s = period * max(1, round(babble_s / period))
     track_s = period * max(1, round((spec.minutes * 60.0 - babble_s) / period))
     hold_s = min(schedule["hold_periods"] * period, max(0.0, track_s - period))
+    train_fallback = schedule["train_fallback"] if spec.train_fallback is None else spec.train_fallback
+    if train_fallback not in FALLBACKS:
+        raise UnknownNameError("train fallback", train_fallback, FALLBACKS)
+    maturity = schedule["maturity"] if spec.maturity is None else spec.maturity
+    if isinstance(maturity, bool) or not (isinstance(maturity, (int, float)) and math.isfinite(maturity) and maturity >= 0):
+        raise InvalidValueError(f"maturity: expected a finite number of samples >= 0, got {maturity!r}")
+    maturity_context = schedule["maturity_context"] if spec.maturity_context is None else spec.maturity_context
+    if not isinstance(maturity_context, bool):
+        raise InvalidValueError(f"maturity_context: expected True or False, got {maturity_context!r}")
+    if spec.babble_reference is not None:
+        schedule["babble_reference"] = spec.babble_reference
+    if schedule["babble_reference"] not in BABBLE_REFERENCES:
+        raise UnknownNameError("babble reference", schedule["babble_reference"], BABBLE_REFERENCES)
     compare = spec.consistency or schedule["compare"]
     second = compare if spec.second is None else spec.second
     ablation = compare if spec.ablation is None else spec.ablation
     if ablation and not config.reward:
         raise InvalidValueError("--no-reward with the ablation: learner A is already the no-reward learner")
     return Plan(robot.name, urdf, spec, config, babbling, schedule, period, babble_s, track_s, hold_s,
-                schedule["ramp_periods"] * period, second, ablation)  # fmt: skip
+                schedule["ramp_periods"] * period, second, ablation, train_fallback, float(maturity),
+                maturity_context)  # fmt: skip
 
 
 # -- one learner ------------------------------------------------------------------------------------
@@ -308,21 +350,24 @@ def train_one(robot, p: Plan, label: str, seed: int, babbling, config: LearnerCo
     clip = bool(p.schedule["clip_torques"])
     curve = {"t_s": [], "samples": [], "n_receptive_fields": []}
     curve.update({"median_rel_velocity_err": []} if learner.output == "velocity" else
-                 {"median_rel_torque_err": [], "median_rel_torque_err_dynamic": [], "rmse_track_m": []})  # fmt: skip
+                 {"median_rel_torque_err": [], "median_rel_torque_err_dynamic": [], "rmse_track_m": [],
+                  "train_fallback_fraction": []})  # fmt: skip
     posture = learner.posture if learner.output == "torque" else None
     # 1. babbling
-    behaviour = Controller(robot, _babbler(learner, p, babbling, rng, sim.dt), reference, posture)
+    behaviour = Controller(robot, _babbler(learner, p, babbling, rng, sim.dt), babble_reference(robot, p, seed), posture)
     hist = train(learner, sim, behaviour, p.babble_s, BABBLING, clip, progress=progress)
     _probe(curve, learner, probe, p.babble_s)
     if learner.output == "torque":
         curve["rmse_track_m"].append(None)
+        curve["train_fallback_fraction"].append(None)
     after = cc.evaluate(copy.deepcopy(learner), reference, sim.q, sim.v, 2, 1, payload=spec.payload, friction=spec.friction)
     # 2. online learning, the learned law driving, on one continuous schedule played in chunks
     schedule = tracking_schedule(robot, p, seed, robot.kinematics(sim.q, sim.v).x)
     done, change_row, plant_payload = p.babble_s, None, spec.payload
     chunk_s = p.reference_period * max(1, round(p.schedule["probe_s"] / p.reference_period))
     total = p.babble_s + p.track_s
-    law = learned_law(learner, explore=True, k=cc.RATE_GAIN, dt=sim.dt, fallback=spec.train_fallback)
+    law = learned_law(learner, explore=True, k=cc.RATE_GAIN, dt=sim.dt, fallback=p.train_fallback, n_min=p.maturity,
+                      context=p.maturity_context)  # fmt: skip
     while done < total - 1e-9 and hist.diverged_at is None:
         if spec.payload_change and change_row is None and done >= p.babble_s + p.track_s / 2:
             change_row, plant_payload = len(hist.err), spec.payload + spec.payload_change
@@ -332,7 +377,7 @@ def train_one(robot, p: Plan, label: str, seed: int, babbling, config: LearnerCo
         length = min(chunk_s, total - done)
         ref = Shifted(schedule, done - p.babble_s)
         # u1 is evaluated each step only where the posture fallback uses it
-        behaviour = Controller(robot, law, ref, posture if spec.train_fallback == "posture" else None)
+        behaviour = Controller(robot, law, ref, posture if p.train_fallback == "posture" else None)
         part = train(learner, sim, behaviour, length, TRACKING, clip, progress=progress)
         hist.extend(part)
         done += length
@@ -340,12 +385,26 @@ def train_one(robot, p: Plan, label: str, seed: int, babbling, config: LearnerCo
         if learner.output == "torque":
             e = np.asarray(part.err)
             curve["rmse_track_m"].append(float(np.sqrt(np.mean(e**2))) if len(e) else None)
+            curve["train_fallback_fraction"].append(law.summary()["fallback_fraction"])
     recovery = None
     if change_row is not None:
         err = np.asarray(hist.err)[np.asarray(hist.phase) == TRACKING]
         rows = _recovery(err, change_row - int(np.sum(np.asarray(hist.phase) == BABBLING)), int(round(p.reference_period / 0.1)))
         recovery = None if rows is None else rows * 0.1
     return Run(label, learner, hist, curve, sim.q, sim.v, time.perf_counter() - t_wall, after, recovery, plant_payload)
+
+
+def babble_reference(robot, p: Plan, seed: int):
+    """What the babbler tracks: the robot's default reference, or (``babble_reference = "region"``
+    and a velocity-free torque learner's Cartesian babbler) a seeded curriculum of random
+    references of the training region from the home task point, drawn with ``seed + 3000``
+    (never the online phase's ``seed + 2000`` nor the held-out seed)."""
+    if p.schedule["babble_reference"] != "region" or p.spec.kind != "osc":
+        return default_reference(robot)
+    region = Region.of(robot)
+    n = max(1, math.ceil(p.babble_s / 2.0))
+    start = region_point(region, robot.kinematics(robot.q_home).x)
+    return random_curriculum(region, n, seed=seed + 3000, start=start)
 
 
 def tracking_schedule(robot, p: Plan, seed: int, x_start):
@@ -435,6 +494,10 @@ def report(robot, p: Plan, runs: dict[str, Run]) -> dict:
         "sim_s": p.babble_s + p.track_s,
         "babble_s": p.babble_s,
         "hold_s": p.hold_s,
+        "train_fallback": p.train_fallback,
+        "maturity": p.maturity,
+        "maturity_context": p.maturity_context,
+        "babble_reference": p.schedule["babble_reference"],
         "eval_cycles": spec.cycles,
         "tau": a.learner.tau,
         "ess_fraction": a.learner.ess_fraction,

@@ -20,7 +20,7 @@ from typing import NamedTuple
 import numpy as np
 
 from osc.laws import PointwiseOptimal
-from osc.velocity import RateCommand, RateServo
+from osc.velocity import RateCommand, RateServo, WeightedRate
 from robots.errors import InvalidValueError, UnknownNameError
 
 
@@ -51,7 +51,64 @@ point-wise optimal law of the learner's metric on the nominal model (when a mode
 the learned command all the same (zero where no field is active), flagged ``supported=False``."""
 
 
-class LearnedTorque:
+class _Gated:
+    """What a learned law and its fallback share: the support test (activation ``>= w_min`` and,
+    with ``n_min > 0``, ``n_eff >= n_min``) and the counters of :meth:`summary`.
+
+    Args:
+        learner: an :class:`~learning.learner.OnlineRWR`.
+        explore: the learner's behaviour while learning (exploration, allocation); with a
+            fallback, unsupported states are driven by the fallback law (explored, and recorded
+            as samples like babbling) instead of a field allocated from extrapolation.
+        fallback: one of :data:`FALLBACKS`.
+        w_min: support threshold [-] (default the fields' ``w_gen``).
+        n_min: maturity threshold >= 0 on ``n_eff``, in units of the sample weight (default 0:
+            the activation alone decides).
+        context: count the samples behind each field's prediction at the query's context
+            (:meth:`~learning.fields.ReceptiveFields.samples_at`, few where the context leaves
+            what the field saw) instead of its mass ``m_k``.
+    """
+
+    def __init__(self, learner, explore=False, fallback="none", w_min=None, n_min=0.0, context=False) -> None:
+        if fallback not in FALLBACKS:
+            raise UnknownNameError("fallback", fallback, FALLBACKS)
+        n_min = float(n_min)
+        if not (math.isfinite(n_min) and n_min >= 0):
+            raise InvalidValueError(f"n_min: expected a finite number of samples >= 0, got {n_min}")
+        self.learner, self.explore, self.fallback = learner, explore, fallback
+        self.w_min = learner.fields.w_gen if w_min is None else float(w_min)
+        self.n_min, self.context = n_min, bool(context)
+        self.reset()
+
+    def reset(self) -> None:
+        self.steps = self.unsupported = self.fallbacks = 0
+
+    def _supported(self, w: float, n_eff: float) -> bool:
+        return w >= self.w_min and n_eff >= self.n_min
+
+    def _support(self, snap, s) -> tuple[float, float]:
+        """``(w, n_eff)`` at ``snap`` for context ``s``, before ``act()`` would allocate a field
+        there (``n_eff`` NaN when no maturity threshold asks for it)."""
+        if self.n_min > 0:
+            _, w, n_eff = self.learner.predict_samples(snap, s, self.context)
+            return w, n_eff
+        return self.learner.support(snap), math.nan
+
+    def _predict(self, snap, s) -> tuple[np.ndarray, float, float, bool]:
+        """The pure learned law ``(y, w, n_eff, supported)`` (no allocation, no learning)."""
+        if self.n_min > 0:
+            y, w, n_eff = self.learner.predict_samples(snap, s, self.context)
+        else:
+            (y, w), n_eff = self.learner.predict_supported(snap, s), math.nan
+        return y, w, n_eff, self._supported(w, 0.0 if math.isnan(n_eff) else n_eff)
+
+    def summary(self) -> dict:
+        """``unsupported_fraction`` and ``fallback_fraction`` of the steps since :meth:`reset`."""
+        n = max(self.steps, 1)
+        return {"unsupported_fraction": self.unsupported / n, "fallback_fraction": self.fallbacks / n}
+
+
+class LearnedTorque(_Gated):
     """The law ``u = mu(q, qd, xdd_ref)`` of a torque learner, with a declared fallback where the
     learned law is not supported (:data:`FALLBACKS`). ``u1`` goes only to the ``"posture"``
     fallback (the learner's own posture is in its reward).
@@ -63,57 +120,20 @@ class LearnedTorque:
     the state (``w = 1``) but fitted to almost nothing, its model the extrapolation of its
     neighbours it was initialised with. RFWR trusts a field's prediction by its accumulated
     weight in the same way (Schaal & Atkeson 1998, Neural Computation 10(8), Sec. 2.3).
-
-    Args:
-        learner: a torque :class:`~learning.learner.OnlineRWR`.
-        explore: the learner's behaviour while learning (exploration, allocation); with a
-            fallback, unsupported states are driven by the fallback law (explored, and recorded
-            as samples like babbling) instead of a field allocated from extrapolation.
-        fallback: one of :data:`FALLBACKS`.
-        w_min: support threshold [-] (default the fields' ``w_gen``).
-        n_min: maturity threshold >= 0 on ``n_eff``, in units of the sample weight (default 0:
-            the activation alone decides).
-        context: count the samples behind each field's prediction at the query's context
-            (:meth:`~learning.fields.ReceptiveFields.samples_at`, few where the task acceleration
-            or joint velocity leaves what the field saw) instead of its mass ``m_k``.
+    Arguments: :class:`_Gated`'s (``learner`` a torque learner).
     """
 
-    def __init__(
-        self,
-        learner,
-        explore: bool = False,
-        fallback: str = "none",
-        w_min: float | None = None,
-        n_min: float = 0.0,
-        context: bool = False,
-    ) -> None:
-        if fallback not in FALLBACKS:
-            raise UnknownNameError("fallback", fallback, FALLBACKS)
-        n_min = float(n_min)
-        if not (math.isfinite(n_min) and n_min >= 0):
-            raise InvalidValueError(f"n_min: expected a finite number of samples >= 0, got {n_min}")
-        self.learner, self.explore, self.fallback = learner, explore, fallback
+    def __init__(self, learner, explore=False, fallback="none", w_min=None, n_min=0.0, context=False) -> None:
+        super().__init__(learner, explore, fallback, w_min, n_min, context)
         self.metric = learner.metric
-        self.w_min = learner.fields.w_gen if w_min is None else float(w_min)
-        self.n_min, self.context = n_min, bool(context)
         self._nominal = PointwiseOptimal(learner.metric) if fallback == "nominal" else None
-        self.reset()
-
-    def reset(self) -> None:
-        self.steps = self.unsupported = self.fallbacks = 0
-
-    def _supported(self, w: float, n_eff: float) -> bool:
-        return w >= self.w_min and n_eff >= self.n_min
 
     def __call__(self, snap, task, xdd_ref, u1=None, target=None) -> LearnedCommand:
         self.steps += 1
         if self.explore:
             n_eff = math.nan
             if self.fallback != "none":  # behaviour in new states: the fallback, explored and recorded
-                if self.n_min > 0:
-                    _, w, n_eff = self.learner.predict_samples(snap, xdd_ref, self.context)
-                else:
-                    w = self.learner.support(snap)  # before act() would allocate a field here
+                w, n_eff = self._support(snap, xdd_ref)
                 if not self._supported(w, 0.0 if math.isnan(n_eff) else n_eff):
                     self.unsupported += 1
                     self.fallbacks += 1
@@ -123,11 +143,8 @@ class LearnedTorque:
             u = self.learner.act(snap, xdd_ref)
             w = self.learner.last_support
             return LearnedCommand(u, w, w >= self.w_min, False, n_eff)
-        if self.n_min > 0:
-            u, w, n_eff = self.learner.predict_samples(snap, xdd_ref, self.context)
-        else:
-            (u, w), n_eff = self.learner.predict_supported(snap, xdd_ref), math.nan
-        if self._supported(w, 0.0 if math.isnan(n_eff) else n_eff):
+        u, w, n_eff, supported = self._predict(snap, xdd_ref)
+        if supported:
             return LearnedCommand(u, w, True, False, n_eff)
         self.unsupported += 1
         if self.fallback == "none":
@@ -140,30 +157,55 @@ class LearnedTorque:
             return self._nominal(snap, task, xdd_ref, self.learner.posture(snap)).u
         return np.asarray(self.learner.posture(snap) if u1 is None else u1, dtype=float)
 
-    def summary(self) -> dict:
-        """``unsupported_fraction`` and ``fallback_fraction`` of the steps since :meth:`reset`."""
-        n = max(self.steps, 1)
-        return {"unsupported_fraction": self.unsupported / n, "fallback_fraction": self.fallbacks / n}
-
     def __repr__(self) -> str:
         return f"LearnedTorque(explore={self.explore}, fallback={self.fallback!r}, n_min={self.n_min:g})"
 
 
-class LearnedRate:
+class LearnedRate(_Gated):
     """The rate source ``qd = mu(q_d, xd_ref)`` [rad/s] of a velocity learner for
-    :class:`osc.velocity.RateServo`."""
+    :class:`osc.velocity.RateServo`, with a declared fallback where it is not supported:
+    ``"nominal"`` -- the analytic W-weighted rate of the learner's weight (it needs the
+    kinematics only, and ``M`` for ``W = M``); ``"posture"`` -- the posture velocity ``qd0``
+    alone; ``"none"`` -- the learned rate all the same. Arguments: :class:`_Gated`'s
+    (``learner`` a velocity learner)."""
 
-    needs_dynamics = False  # the fields live on q_d; exploration is white
+    def __init__(self, learner, explore=False, fallback="none", w_min=None, n_min=0.0, context=False) -> None:
+        super().__init__(learner, explore, fallback, w_min, n_min, context)
+        self._nominal = WeightedRate(learner.config.weight) if fallback == "nominal" else None
 
-    def __init__(self, learner, explore: bool = False) -> None:
-        self.learner, self.explore = learner, explore
+    @property
+    def needs_dynamics(self) -> bool:
+        # the fields live on q_d and the exploration is white: only an inertia-weighted
+        # fallback needs M at q_d
+        return self._nominal is not None and self._nominal.needs_dynamics
 
     def __call__(self, kin, A, xd_ref, qd0) -> RateCommand:
+        self.steps += 1
         if self.explore:
-            qd = self.learner.act(kin, xd_ref)
-        else:
-            qd = self.learner.predict(kin, xd_ref)
+            if self.fallback != "none":
+                w, n_eff = self._support(kin, xd_ref)
+                if not self._supported(w, 0.0 if math.isnan(n_eff) else n_eff):
+                    self.unsupported += 1
+                    self.fallbacks += 1
+                    qd = self._fallback(kin, A, xd_ref, qd0) + self.learner.explore(kin)
+                    self.learner.record(kin, qd)
+                    return RateCommand(qd, math.nan, math.nan, 0.0, math.nan)
+            return RateCommand(self.learner.act(kin, xd_ref), math.nan, math.nan, 0.0, math.nan)
+        qd, _, _, supported = self._predict(kin, xd_ref)
+        if not supported:
+            self.unsupported += 1
+            if self.fallback != "none":
+                self.fallbacks += 1
+                qd = self._fallback(kin, A, xd_ref, qd0)
         return RateCommand(qd, math.nan, math.nan, 0.0, math.nan)
+
+    def _fallback(self, kin, A, xd_ref, qd0) -> np.ndarray:
+        if self.fallback == "nominal":
+            return self._nominal(kin, A, xd_ref, qd0).qd
+        return np.asarray(qd0, dtype=float)
+
+    def __repr__(self) -> str:
+        return f"LearnedRate(explore={self.explore}, fallback={self.fallback!r}, n_min={self.n_min:g})"
 
 
 def rate_servo(learner, rate, k: float, dt: float = 1e-3) -> RateServo:
@@ -174,9 +216,9 @@ def rate_servo(learner, rate, k: float, dt: float = 1e-3) -> RateServo:
 
 def learned_law(learner, explore: bool = False, k: float = 20.0, dt: float = 1e-3, fallback: str = "none",
                 n_min: float = 0.0, context: bool = False):  # fmt: skip
-    """The law of ``learner``: :class:`LearnedTorque` (with ``fallback`` where unsupported, a state
-    supported from ``n_min`` effective samples on), or for a velocity learner :class:`LearnedRate`
+    """The law of ``learner`` with ``fallback`` where unsupported (a state supported from ``n_min``
+    effective samples on): :class:`LearnedTorque`, or for a velocity learner :class:`LearnedRate`
     through :func:`rate_servo` (task gain ``k`` [1/s])."""
     if learner.output == "velocity":
-        return rate_servo(learner, LearnedRate(learner, explore), k, dt)
+        return rate_servo(learner, LearnedRate(learner, explore, fallback, n_min=n_min, context=context), k, dt)
     return LearnedTorque(learner, explore, fallback, n_min=n_min, context=context)

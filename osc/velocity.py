@@ -273,9 +273,17 @@ class RateServo:
         self.reset()
 
     def reset(self) -> None:
-        """Forget ``q_d``: the next call starts the integration at the measured ``q``."""
+        """Forget ``q_d``: the next call starts the integration at the measured ``q`` (and reset
+        the rate source's counters, if it keeps any)."""
         self.q_d = None
         self._qd_prev = None
+        if hasattr(self.rate, "reset"):
+            self.rate.reset()
+
+    def summary(self) -> dict:
+        """The rate source's counters since :meth:`reset` (e.g. a learned rate's fallback
+        fraction), if it keeps any."""
+        return self.rate.summary() if hasattr(self.rate, "summary") else {}
 
     def desired_rate(self, kin, task, target):
         """``(A, xd_ref, qd0)`` at the snapshot ``kin`` of ``q_d``: the rate law's inputs."""

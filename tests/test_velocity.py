@@ -142,3 +142,32 @@ def test_the_servo_needs_no_dynamics_at_q_d_for_the_identity_weight(name):
         sim = robots.Simulation(robot)
         logs.append(robots.rollout(sim, Controller(robot, RateServo(robot, rate), target), 0.2))
     assert np.array_equal(logs[0].u, logs[1].u) and np.array_equal(logs[0].q, logs[1].q)
+
+
+def test_a_learned_rate_hands_unsupported_states_to_its_declared_fallback():
+    """An empty velocity learner supports no state: "nominal" gives the analytic W-weighted rate
+    exactly, "posture" the posture velocity qd0, "none" the (zero) learned rate, each counted;
+    exploring, the fallback is explored and recorded as a sample; only W = M needs M at q_d."""
+    from learning.laws import LearnedRate, learned_law
+    from learning.learner import kind_config, make_learner
+
+    robot = ROBOTS["panda"]
+    kin = robot.task_kinematics(robot.q_home + 0.1)
+    A, xd = kin.J, np.array([0.05, -0.02, 0.01])
+    qd0 = -2.0 * (kin.q - robot.q_home)
+    expect = {"nominal": WeightedRate("identity")(kin, A, xd, qd0).qd, "posture": qd0, "none": np.zeros(robot.nv)}
+    for fallback, qd in expect.items():
+        rate = LearnedRate(make_learner(robot, kind_config("resolved_velocity", robot), seed=0), fallback=fallback)
+        assert np.array_equal(rate(kin, A, xd, qd0).qd, qd), fallback
+        assert rate.summary() == {"unsupported_fraction": 1.0, "fallback_fraction": 0.0 if fallback == "none" else 1.0}
+    learner = make_learner(robot, kind_config("resolved_velocity", robot), seed=0)
+    exploring = LearnedRate(learner, explore=True, fallback="nominal")
+    qd = exploring(kin, A, xd, qd0).qd
+    assert 0 < np.abs(qd - expect["nominal"]).max() < 1.0  # explored (white noise of sigma 0.05 rad/s)
+    learner.observe(None, robot.kinematics(kin.q, qd))
+    assert learner.samples == 1 and exploring.summary()["fallback_fraction"] == 1.0
+    assert not exploring.needs_dynamics
+    inertia = make_learner(robot, kind_config("resolved_velocity", robot, weight="inertia"), seed=0)
+    assert LearnedRate(inertia, fallback="nominal").needs_dynamics and not LearnedRate(inertia).needs_dynamics
+    servo = learned_law(learner, fallback="posture")
+    assert servo.summary() == {"unsupported_fraction": 0.0, "fallback_fraction": 0.0}

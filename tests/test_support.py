@@ -196,3 +196,28 @@ def test_samples_at_a_context_is_the_ridge_leverage_count():
     assert far.w[0] > bank.w_update and bank.samples_at(far, s0)[0] > 0
     farther = bank.locate(np.array([0.0, 0.7, 0.0]), allocate=False)  # w = 0.0022 < w_update = 0.01
     assert len(farther.w) == 1 and bank.samples_at(farther, s0)[0] == 0.0
+
+
+def test_maturity_at_the_context_refuses_task_accelerations_the_field_never_saw():
+    from learning.laws import LearnedTorque
+    from osc.tasks import default_task
+
+    robot, learner, snap = _still_learner(0.999)
+    task = default_task(robot)
+    qacc = np.array([1.0, -2.0, 0.5])
+    xdd_seen = snap.J @ qacc + snap.Jdot_v  # the context every sample realised
+    behaviour = LearnedTorque(learner, explore=True, fallback="nominal", n_min=1e9)  # records every step
+    for _ in range(400):
+        behaviour(snap, task, xdd_seen)
+        learner.observe(qacc, snap)
+    mass = field_mass(learner.fields)[0]  # (1 - 0.999^400) / 0.001 = 329.7
+    phi = np.r_[xdd_seen, snap.v, np.zeros(robot.nv), 1.0]
+    assert mass == pytest.approx((1 - 0.999**400) / 0.001, rel=1e-12)
+    law = LearnedTorque(learner, fallback="nominal", n_min=100.0, context=True)
+    seen = law(snap, task, xdd_seen)
+    assert seen.supported and seen.n_eff == pytest.approx(mass + learner.fields.ridge / (phi @ phi), rel=1e-6)
+    other = xdd_seen + 2.0 * np.array([-xdd_seen[1], xdd_seen[0]]) / np.linalg.norm(xdd_seen)  # 2 m/s^2 across
+    unseen = law(snap, task, other)
+    assert unseen.fallback and unseen.n_eff < 1.0
+    # counted by mass alone, both are mature
+    assert not LearnedTorque(learner, fallback="nominal", n_min=100.0)(snap, task, other).fallback

@@ -9,6 +9,9 @@ torque bounds bind and the soft fallback runs, gives ``qp_binding_us``.
 Keys per robot, all medians [us] except the ratio and counts:
 
 * ``qp_us``: snapshot + QP law, persistent native OSQP (the default path);
+* ``qp_lean_us``: the same law built with ``diagnostics=False`` (the torque alone: no residual,
+  active sets, ``qdd`` or viability); ``qp_over_analytic``, ``qp_lean_over_analytic`` the ratios
+  to ``analytic_us``;
 * ``qp_rebuild_us``: snapshot + QP law through ``qpsolvers`` with OSQP rebuilt every call;
 * ``ratio_rebuild_over_qp``: ``qp_rebuild_us / qp_us``;
 * ``qp_daqp_us``: snapshot + QP law through ``qpsolvers`` with DAQP (if installed);
@@ -91,6 +94,7 @@ def robot_figures(name: str, quick: bool) -> dict:
     limits = ctrl.law.limits
     fast = QPLaw(limits, "khatib")
     out = {"qp_us": median_us(law_step(fast), repeat, repeat // 10)}
+    out["qp_lean_us"] = median_us(law_step(QPLaw(limits, "khatib", diagnostics=False)), repeat, repeat // 10)
     rebuild = QPLaw(limits, "khatib", solver="osqp")
     out["qp_rebuild_us"] = median_us(law_step(rebuild), rebuild_repeat, rebuild_repeat // 10)
     out["ratio_rebuild_over_qp"] = out["qp_rebuild_us"] / out["qp_us"]
@@ -107,6 +111,8 @@ def robot_figures(name: str, quick: bool) -> dict:
         return pointwise_optimal(robot.kinematics(q, v), xdd, "khatib", u1)
 
     out["analytic_us"] = median_us(analytic, repeat, repeat // 10)
+    out["qp_over_analytic"] = out["qp_us"] / out["analytic_us"]
+    out["qp_lean_over_analytic"] = out["qp_lean_us"] / out["analytic_us"]
     nxt_c = _cycler(cases)
     out["qp_controller_us"] = median_us(lambda: ctrl(*nxt_c()[:3]), repeat, repeat // 10)
 

@@ -291,7 +291,8 @@ def _limit_vector(x, n: int, label: str) -> np.ndarray:
 
 
 class QPCommand(NamedTuple):
-    """A QP motor command and its diagnostics.
+    """A QP motor command and its diagnostics (``residual`` NaN, ``active_torque``,
+    ``active_joint``, ``qdd`` None from a law built with ``diagnostics=False``).
 
     Attributes:
         u: joint torques [N m], shape (n,), always finite and within the torque bounds.
@@ -779,6 +780,9 @@ class QPLaw:
         solver: None for the persistent native OSQP, or a qpsolvers solver name (``"daqp"``,
             ``"osqp"``, ...); a missing one raises :class:`SolverUnavailableError`.
         torque_limit_scale: recorded in :meth:`summary` (the scale the limits were built with).
+        diagnostics: compute the command's residual, active sets, ``qdd`` and viability (about a
+            tenth of the step); False returns ``u``, ``level`` and the solver's status alone
+            (the others NaN / None, ``viable`` True) for a loop that reads only the torque.
         **settings: solver settings (persistent OSQP: ``eps``, ``max_iter`` or OSQP settings).
     """
 
@@ -788,6 +792,7 @@ class QPLaw:
         metric="khatib",
         solver: str | None = None,
         torque_limit_scale: float | None = None,
+        diagnostics: bool = True,
         **settings,
     ) -> None:
         if not isinstance(limits, QPLimits):
@@ -803,6 +808,9 @@ class QPLaw:
         self.backend = make_backend(solver, **settings)
         self._braker = None
         self.torque_limit_scale = torque_limit_scale
+        if not isinstance(diagnostics, bool):
+            raise InvalidValueError(f"diagnostics: expected True or False, got {diagnostics!r}")
+        self.diagnostics = diagnostics
         self.reset()
 
     @property
@@ -857,7 +865,8 @@ class QPLaw:
         """Counts since :meth:`reset`, JSON-ready: ``qp_fallback_steps`` (steps where the hard
         task was infeasible), ``qp_max_residual`` [m/s^2], ``qp_steps``, ``torque_limit_scale``
         (``u_hi`` over the robot's limits, when the limits came from :meth:`QPLimits.from_robot`)."""
-        out = {"qp_fallback_steps": self._fallbacks, "qp_max_residual": self._max_residual, "qp_steps": self._steps}
+        out = {"qp_fallback_steps": self._fallbacks, "qp_max_residual": self._max_residual if self.diagnostics else None,
+               "qp_steps": self._steps}  # fmt: skip
         if self.torque_limit_scale is not None:
             out["torque_limit_scale"] = self.torque_limit_scale
         return out
@@ -885,6 +894,8 @@ class QPLaw:
             u = np.clip(snap.M @ a_star + snap.h, data.lb, data.ub)
             status, iters = f"all QP levels failed (last: {raw.status})", raw.iterations
         solve_time = time.perf_counter() - t0
+        if not self.diagnostics:
+            return QPCommand(u, math.nan, level != HARD, level, None, None, None, status, iters, solve_time)
         r = data.At @ u - data.bt
         qdd = data.C @ u - data.Minv_h  # M^-1 (u - h)
         # active: within ACTIVE_TOL of the bound, relative to the torque range / to 1 + |qdd|

@@ -5,6 +5,8 @@ themselves (torque box, joint limits in MuJoCo without MuJoCo's own limits); the
 viability bound is derived for.
 """
 
+import math
+
 import numpy as np
 import pytest
 
@@ -242,3 +244,21 @@ def test_law_summary_counts_and_resets():
     assert s["qp_steps"] == 1 and s["qp_fallback_steps"] == 0 and s["torque_limit_scale"] == 0.5
     ctrl.reset()
     assert ctrl.summary()["qp_steps"] == 0
+
+
+@pytest.mark.parametrize("name", ["planar3", "panda"])
+def test_a_lean_qp_law_gives_the_same_torques_without_its_diagnostics(name):
+    """diagnostics=False skips the residual, active sets, qdd and viability, nothing else: over
+    a closed loop where the torque bounds bind, the same torques bit for bit."""
+    robot = ROBOTS[name]
+    base = default_reference(robot, "figure8")
+    fast = FigureEight(base.center, base.a, base.b, 1.2, base.e1, base.e2)  # half the torque binds
+    logs, laws = [], [qp_law(robot, torque_limit_scale=0.5), qp_law(robot, torque_limit_scale=0.5, diagnostics=False)]
+    for law in laws:
+        logs.append(robots.rollout(robots.Simulation(robot), Controller(robot, law, fast), 0.6))
+    assert np.array_equal(logs[0].u, logs[1].u)
+    cmd = Controller(robot, laws[1], fast).command(0.0, robot.kinematics(robot.q_home))
+    assert math.isnan(cmd.residual) and cmd.active_torque is None and cmd.qdd is None and cmd.viable
+    assert laws[1].summary()["qp_max_residual"] is None and laws[0].summary()["qp_max_residual"] >= 0
+    with pytest.raises(InvalidValueError, match="diagnostics"):
+        qp_law(robot, diagnostics="no")

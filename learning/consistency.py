@@ -236,6 +236,14 @@ class Recording:
         self.inputs.append((kin, A, xd_ref, qd0))
         return self.rate(kin, A, xd_ref, qd0)
 
+    def reset(self) -> None:
+        if hasattr(self.rate, "reset"):
+            self.rate.reset()
+
+    def summary(self) -> dict:
+        """The recorded rate's counters (e.g. a learned rate's fallback fraction)."""
+        return self.rate.summary() if hasattr(self.rate, "summary") else {}
+
 
 def rate_errors(learner, inputs) -> np.ndarray:
     """(a) for a velocity learner: ``||mu(q_d, xd_ref) - qd*|| / ||qd*||`` at each recorded
@@ -270,7 +278,7 @@ def evaluate(
     ``"_err"`` (against ``||u*||``) and ``"_err_dyn"``."""
     robot = learner.robot
     if learner.output == "velocity":
-        recording = Recording(LearnedRate(learner))
+        recording = Recording(LearnedRate(learner, fallback=fallback))
         learned = Controller(robot, rate_servo(learner, recording, RATE_GAIN), reference, None)
         ana = analytic_controller(learner, reference)
         plant = lambda: Simulation(robot)  # noqa: E731

@@ -171,3 +171,18 @@ def test_a_learned_rate_hands_unsupported_states_to_its_declared_fallback():
     assert LearnedRate(inertia, fallback="nominal").needs_dynamics and not LearnedRate(inertia).needs_dynamics
     servo = learned_law(learner, fallback="posture")
     assert servo.summary() == {"unsupported_fraction": 0.0, "fallback_fraction": 0.0}
+
+
+def test_an_empty_velocity_learner_with_the_nominal_fallback_is_the_analytic_law():
+    """No field supports any state, so every step is the analytic W-weighted rate through the
+    same servo: the learned closed loop is the analytic one to the last bit, all of it fallback."""
+    from learning import consistency as cc
+    from learning.learner import kind_config, make_learner
+    from osc.references import default_reference
+
+    robot = ROBOTS["planar3"]
+    learner = make_learner(robot, kind_config("resolved_velocity", robot), seed=0)
+    ref = default_reference(robot)
+    ev = cc.evaluate(learner, ref, robot.q_home, np.zeros(robot.nv), cycles=0.3, warmup_cycles=0.1, fallback="nominal")
+    assert ev["rmse_learned_m"] == ev["rmse_analytic_m"] and ev["joint_dev_rad"] == 0.0
+    assert ev["fallback_fraction"] == 1.0 == ev["unsupported_fraction"]

@@ -166,8 +166,10 @@ class LearnedRate(_Gated):
     :class:`osc.velocity.RateServo`, with a declared fallback where it is not supported:
     ``"nominal"`` -- the analytic W-weighted rate of the learner's weight (it needs the
     kinematics only, and ``M`` for ``W = M``); ``"posture"`` -- the posture velocity ``qd0``
-    alone; ``"none"`` -- the learned rate all the same. Arguments: :class:`_Gated`'s
-    (``learner`` a velocity learner)."""
+    alone; ``"none"`` -- the learned rate all the same. Exploring, the fallback's rate is
+    explored and a field allocated at ``q_d`` (the sample itself is relabelled from the measured
+    state after the step, whatever drove it). Arguments: :class:`_Gated`'s (``learner`` a
+    velocity learner)."""
 
     def __init__(self, learner, explore=False, fallback="none", w_min=None, n_min=0.0, context=False) -> None:
         super().__init__(learner, explore, fallback, w_min, n_min, context)

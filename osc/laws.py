@@ -339,12 +339,16 @@ def null_space_cost(e, A, N, W) -> float:
     m, n = A.shape
     e, N, W = real_view(e, (n,), "e"), real_view(N, (n, n), "N"), real_view(W, (n, m), "W")
     r = A @ e
-    # LAPACK's gesv directly (numpy.linalg.solve's routine, same result, a seventh of its call
-    # overhead: this runs on every learning step)
-    _, _, x, info = _gesv(A @ W, r)
-    if info:
-        raise InvalidValueError(f"null_space_cost: A W = A N^-1 A^T is singular (A of shape {A.shape})")
-    c = float(e @ N @ e) - float(r @ x)
+    c = float(e @ N @ e)
+    if m:  # no task rows: all of e is null space
+        # LAPACK's gesv directly (numpy.linalg.solve's routine, same result, a seventh of its
+        # call overhead: this runs on every learning step)
+        _, _, x, info = _gesv(A @ W, r)
+        if info:
+            raise InvalidValueError(
+                f"null_space_cost: expected A W = A N^-1 A^T nonsingular, got a singular one (A of shape {A.shape})"
+            )
+        c -= float(r @ x)
     if not math.isfinite(c):
         _raise_non_finite(np.array([c]), e=e, A=A, N=N, W=W)
     return c

@@ -96,7 +96,10 @@ class Khatib(Metric):
         # call overhead (it runs on every exploring control step)
         L, info = _potrf(snap.M, lower=1, clean=1)
         if info:
-            raise InvalidValueError(f"khatib metric: the inertia M is not positive definite (potrf info {info})")
+            raise InvalidValueError(
+                f"khatib metric: expected a symmetric positive-definite inertia M, got one whose leading "
+                f"minor of order {info} is not positive (or NaN)"
+            )
         return np.ascontiguousarray(L)  # row-major like numpy's: L @ x then takes the same BLAS path
 
     def inv_times_task(self, snap, A, At):

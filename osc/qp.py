@@ -292,7 +292,8 @@ def _limit_vector(x, n: int, label: str) -> np.ndarray:
 
 class QPCommand(NamedTuple):
     """A QP motor command and its diagnostics (``residual`` NaN, ``active_torque``,
-    ``active_joint``, ``qdd`` None from a law built with ``diagnostics=False``).
+    ``active_joint``, ``qdd`` and ``viable`` None -- not checked -- from a law built with
+    ``diagnostics=False``).
 
     Attributes:
         u: joint torques [N m], shape (n,), always finite and within the torque bounds.
@@ -782,7 +783,8 @@ class QPLaw:
         torque_limit_scale: recorded in :meth:`summary` (the scale the limits were built with).
         diagnostics: compute the command's residual, active sets, ``qdd`` and viability (about a
             tenth of the step); False returns ``u``, ``level`` and the solver's status alone
-            (the others NaN / None, ``viable`` True) for a loop that reads only the torque.
+            (the others NaN / None: the limits are not certified) for a loop that reads only the
+            torque.
         **settings: solver settings (persistent OSQP: ``eps``, ``max_iter`` or OSQP settings).
     """
 
@@ -895,7 +897,7 @@ class QPLaw:
             status, iters = f"all QP levels failed (last: {raw.status})", raw.iterations
         solve_time = time.perf_counter() - t0
         if not self.diagnostics:
-            return QPCommand(u, math.nan, level != HARD, level, None, None, None, status, iters, solve_time)
+            return QPCommand(u, math.nan, level != HARD, level, None, None, None, status, iters, solve_time, None)
         r = data.At @ u - data.bt
         qdd = data.C @ u - data.Minv_h  # M^-1 (u - h)
         # active: within ACTIVE_TOL of the bound, relative to the torque range / to 1 + |qdd|

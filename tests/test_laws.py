@@ -147,3 +147,17 @@ def test_bad_inputs_raise_with_messages():
         pointwise_optimal(snap, np.zeros(3), np.triu(np.ones((7, 7))) + 7 * np.eye(7))
     with pytest.raises(InvalidValueError, match=r"shape \(7, 7\), got \(3, 3\)"):
         pointwise_optimal(snap, np.zeros(3), lambda s: np.eye(3))
+
+
+def test_null_space_cost_without_task_rows_is_the_whole_cost_and_refuses_a_singular_task():
+    """m = 0: every deviation is null space, c = e^T N e; a rank-deficient A W is refused."""
+    from osc.laws import null_space_cost
+    from robots.errors import InvalidValueError
+
+    rng = np.random.default_rng(8)
+    X = rng.standard_normal((4, 4))
+    N, e = X @ X.T + np.eye(4), rng.standard_normal(4)
+    assert null_space_cost(e, np.zeros((0, 4)), N, np.zeros((4, 0))) == float(e @ N @ e)
+    A = np.vstack([np.eye(4)[0], np.eye(4)[0]])  # two equal task rows: A W singular
+    with pytest.raises(InvalidValueError, match="singular"):
+        null_space_cost(e, A, N, np.linalg.solve(N, A.T))

@@ -258,7 +258,7 @@ def test_a_lean_qp_law_gives_the_same_torques_without_its_diagnostics(name):
         logs.append(robots.rollout(robots.Simulation(robot), Controller(robot, law, fast), 0.6))
     assert np.array_equal(logs[0].u, logs[1].u)
     cmd = Controller(robot, laws[1], fast).command(0.0, robot.kinematics(robot.q_home))
-    assert math.isnan(cmd.residual) and cmd.active_torque is None and cmd.qdd is None and cmd.viable
+    assert math.isnan(cmd.residual) and cmd.active_torque is None and cmd.qdd is None and cmd.viable is None
     assert laws[1].summary()["qp_max_residual"] is None and laws[0].summary()["qp_max_residual"] >= 0
     with pytest.raises(InvalidValueError, match="diagnostics"):
         qp_law(robot, diagnostics="no")

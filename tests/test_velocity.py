@@ -164,8 +164,10 @@ def test_a_learned_rate_hands_unsupported_states_to_its_declared_fallback():
     exploring = LearnedRate(learner, explore=True, fallback="nominal")
     qd = exploring(kin, A, xd, qd0).qd
     assert 0 < np.abs(qd - expect["nominal"]).max() < 1.0  # explored (white noise of sigma 0.05 rad/s)
+    assert learner.fields.n_fields_ == 1 and exploring.summary()["fallback_fraction"] == 1.0
+    assert np.array_equal(learner.fields.centres_[0], learner.inputs.z(kin))  # allocated at q_d
     learner.observe(None, robot.kinematics(kin.q, qd))
-    assert learner.samples == 1 and exploring.summary()["fallback_fraction"] == 1.0
+    assert learner.samples == 1
     assert not exploring.needs_dynamics
     inertia = make_learner(robot, kind_config("resolved_velocity", robot, weight="inertia"), seed=0)
     assert LearnedRate(inertia, fallback="nominal").needs_dynamics and not LearnedRate(inertia).needs_dynamics

@@ -60,7 +60,7 @@ SEED_BITS = 31  # seeds stay valid for any consumer (numpy, MuJoCo, seed + 1 in 
 
 # a figure whose name matches is better when higher (returns, speeds, times until divergence);
 # every other figure (errors, costs, counts of failures) is better when lower
-HIGHER_IS_BETTER = re.compile(r"return|reward|realtime|success|min_sigma|time_to_divergence|diverged_(during|at)")
+HIGHER_IS_BETTER = re.compile(r"return|reward|realtime|success|min_sigma|time_to_divergence|diverged_(during|at)|(?<!un)supported|ess_fraction")
 
 
 class SweepError(OpspaceError, ValueError):

@@ -261,6 +261,8 @@ def test_summarise_matches_the_t_interval():
     assert s["worst"] == 5.0 and s["values"][2] is None, "an error figure is worst when largest"
     assert sweep.summarise([1.0, 2.0, 3.0], "final_return")["worst"] == 1.0, "a return is worst when smallest"
     assert sweep.summarise([7.0, None, 3.5], "diverged_during_training_s")["worst"] == 3.5, "earliest divergence"
+    assert sweep.summarise([0.97, 0.95], "region_map.supported_fraction")["worst"] == 0.95, "least support"
+    assert sweep.summarise([0.01, 0.03], "unsupported_fraction")["worst"] == 0.03, "most unsupported"
     same = sweep.summarise([0.3, 0.3, 0.3], "x")
     assert same["std"] == 0.0 and same["ci95"] == [0.3, 0.3]
     one = sweep.summarise([2.0], "x")

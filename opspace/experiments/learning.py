@@ -379,6 +379,8 @@ def train_one(robot, p: Plan, label: str, seed: int, babbling, config: LearnerCo
         # u1 is evaluated each step only where the posture fallback uses it
         behaviour = Controller(robot, law, ref, posture if p.train_fallback == "posture" else None)
         part = train(learner, sim, behaviour, length, TRACKING, clip, progress=progress)
+        if part.diverged_at is not None:  # seconds after the hand-over, not into this chunk
+            part.diverged_at += done - p.babble_s
         hist.extend(part)
         done += length
         _probe(curve, learner, probe, done)

@@ -125,3 +125,17 @@ def test_frame_names_are_resolved_or_reported(tmp_path):
     assert arm.model.frames[arm.frame_id].type.name == "BODY"
     with pytest.raises(UnknownNameError, match="valid: .*l1"):
         robots.from_urdf(same, "tool")
+
+
+def test_a_users_spatial_arm_starts_learning_over_the_region_behind_the_nominal_law():
+    """The generic spatial region tables reach a URDF arm: over the region the nominal law drives
+    immature states while it learns (both kinds); the figure-eight preset is untouched."""
+    from opspace.experiments.learning import Spec, plan
+
+    arm = robots.from_urdf(ERD("xarm_description/urdf/xarm7.urdf"), "link_eef")
+    osc = plan(arm, Spec())
+    assert (osc.train_fallback, osc.maturity, osc.maturity_context, osc.config.width_q) == ("nominal", 1000.0, True, 0.1)
+    rv = plan(arm, Spec(kind="resolved_velocity"))
+    assert (rv.train_fallback, rv.maturity) == ("nominal", 200.0)
+    preset = plan(arm, Spec(curriculum="figure8", heldout=0))
+    assert (preset.train_fallback, preset.maturity, preset.config.width_q) == ("none", 0.0, 0.05)

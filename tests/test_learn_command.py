@@ -135,3 +135,28 @@ def test_region_schedule_keys_apply_over_the_region_only_and_the_spec_overrides_
         plan(panda, Spec(babble_reference="everywhere"))
     with pytest.raises(UnknownNameError, match="train fallback"):
         plan(panda, Spec(train_fallback="analytic"))
+
+
+def test_a_divergence_while_learning_online_is_timed_from_the_hand_over(monkeypatch):
+    """The online phase runs in chunks; a divergence 0.25 s into the second chunk is reported
+    one chunk plus 0.25 s after the hand-over, and the phase stops there (no simulation: the
+    training loop is replaced by one that returns at once)."""
+    import opspace.experiments.learning as ex
+    from learning.training import TRACKING, History
+
+    robot = robots.load("planar3")
+    p = ex.plan(robot, ex.Spec(minutes=4.0, curriculum="figure8", heldout=0, second=False, ablation=False))
+    chunks = []
+
+    def instant(learner, sim, behaviour, duration_s, phase=TRACKING, *args, **kwargs):
+        hist = History()
+        if phase == TRACKING:
+            chunks.append(duration_s)
+            if len(chunks) == 2:
+                hist.diverged_at = 0.25
+        return hist
+
+    monkeypatch.setattr(ex, "train", instant)
+    run = ex.train_one(robot, p, "A", 0, p.babbling, p.config)
+    assert p.track_s > 2 * chunks[0] and len(chunks) == 2
+    assert run.history.diverged_at == pytest.approx(chunks[0] + 0.25, abs=1e-12)

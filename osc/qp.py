@@ -867,8 +867,8 @@ class QPLaw:
         """Counts since :meth:`reset`, JSON-ready: ``qp_fallback_steps`` (steps where the hard
         task was infeasible), ``qp_max_residual`` [m/s^2], ``qp_steps``, ``torque_limit_scale``
         (``u_hi`` over the robot's limits, when the limits came from :meth:`QPLimits.from_robot`)."""
-        out = {"qp_fallback_steps": self._fallbacks, "qp_max_residual": self._max_residual if self.diagnostics else None,
-               "qp_steps": self._steps}  # fmt: skip
+        residual = self._max_residual if self.diagnostics else None
+        out = {"qp_fallback_steps": self._fallbacks, "qp_max_residual": residual, "qp_steps": self._steps}
         if self.torque_limit_scale is not None:
             out["torque_limit_scale"] = self.torque_limit_scale
         return out
@@ -942,9 +942,9 @@ def qp_law(robot, metric="khatib", torque_limit_scale: float = 1.0, dt: float = 
 def analytic_agreement(
     snap, xdd_ref, u1, metrics=("khatib", "resolved_acceleration", "min_torque"), solver=None
 ) -> float:
-    r"""Spec check 8: the worst relative difference ``||u_QP - u*|| / ||u*||`` over ``metrics``
-    between the QP law (bounds that cannot bind; persistent OSQP at ``eps = 1e-9`` unless
-    ``solver`` names a qpsolvers solver) and the analytic law (2.3), undamped (the QP solves
+    r"""The worst relative difference ``||u_QP - u*|| / ||u*||`` over ``metrics`` between the QP
+    law (bounds that cannot bind; persistent OSQP at ``eps = 1e-9`` unless ``solver`` names a
+    qpsolvers solver) and the analytic point-wise optimal law (Peters et al. 2008), undamped (the QP solves
     the exact problem; near a singularity the analytic law's damping would differ on purpose).
 
     ``inf`` when a bound is active or the QP falls back (then the two are not meant to agree).

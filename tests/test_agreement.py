@@ -1,11 +1,11 @@
-"""Pinocchio and MuJoCo are the same robot (spec check 9), to <= 1e-8 absolute on 100 states."""
+"""Pinocchio and MuJoCo are the same robot, to <= 1e-8 absolute on 100 states."""
 
 import pytest
 
 import robots
 from robots.agreement import QUANTITIES, max_abs_differences
 
-TOL = 1e-8  # issue 2 / spec check 9; machine precision (~1e-13) is what we get
+TOL = 1e-8  # the agreement asked of two engines; machine precision (~1e-13) is what we get
 
 
 @pytest.mark.parametrize("name", robots.available())

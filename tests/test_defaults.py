@@ -134,7 +134,8 @@ def test_a_users_spatial_arm_starts_learning_over_the_region_behind_the_nominal_
 
     arm = robots.from_urdf(ERD("xarm_description/urdf/xarm7.urdf"), "link_eef")
     osc = plan(arm, Spec())
-    assert (osc.train_fallback, osc.maturity, osc.maturity_context, osc.config.width_q) == ("nominal", 1000.0, True, 0.1)
+    settings = (osc.train_fallback, osc.maturity, osc.maturity_context, osc.config.width_q)
+    assert settings == ("nominal", 1000.0, True, 0.1)
     rv = plan(arm, Spec(kind="resolved_velocity"))
     assert (rv.train_fallback, rv.maturity) == ("nominal", 200.0)
     preset = plan(arm, Spec(curriculum="figure8", heldout=0))

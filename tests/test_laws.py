@@ -1,4 +1,4 @@
-"""The point-wise optimal family against independent oracles (spec checks 1-7), metrics, diagnostics,
+"""The point-wise optimal family (Peters et al. 2008) against independent oracles, metrics, diagnostics,
 bounded behaviour at a singularity, and the errors bad input raises."""
 
 import numpy as np
@@ -42,7 +42,7 @@ def test_identity_holds_on_random_states(robot_name, name, seed):
 @HYP
 @given(seed=SEEDS)
 def test_pointwise_optimality_against_random_nullspace_perturbations(robot_name, seed):
-    # spec check 6 as written: the cost never decreases; 1e-12 relative absorbs round-off
+    # optimality: no null-space perturbation lowers the cost; 1e-12 relative absorbs round-off
     case = make_case(ROBOTS[robot_name], seed)
     s = case.snap
     At = s.J @ np.linalg.inv(s.M)
@@ -57,7 +57,8 @@ def test_pointwise_optimality_against_random_nullspace_perturbations(robot_name,
 
 @pytest.mark.parametrize("robot_name", ROBOTS)
 def test_khatib_classical_equals_general_law_with_posture(robot_name):
-    # spec check 1 at a fixed seed with a nonzero tau0 (the hypothesis test covers random ones);
+    # Khatib's law is the general law with N = M^-1, at a fixed seed with a nonzero tau0 (the
+    # hypothesis test covers random ones);
     # 1e-10 relative
     case = make_case(ROBOTS[robot_name], 7)
     u = pointwise_optimal(case.snap, case.xdd_ref, "khatib", case.u1).u

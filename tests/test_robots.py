@@ -113,10 +113,10 @@ def test_named_robots_have_documented_parameters():
     panda = robots.load("panda")
     assert panda.nv == 7 and panda.m == 3 and panda.task_frame == "panda_hand_tcp"
     assert np.allclose(panda.u_max, [87, 87, 87, 87, 12, 12, 12])  # Franka datasheet, via the URDF
-    assert np.allclose(panda.kinematics(panda.q_home).x, [0.307, 0.0, 0.487], atol=1e-3)  # spec section 11
+    assert np.allclose(panda.kinematics(panda.q_home).x, [0.307, 0.0, 0.487], atol=1e-3)  # the Franka "ready" pose
     planar = robots.load("planar3")
     assert planar.nv == 3 and planar.m == 2
-    assert np.allclose(planar.kinematics(planar.q_home).x, [1.5, 1.0], atol=1e-3)  # spec section 10 q_rest
+    assert np.allclose(planar.kinematics(planar.q_home).x, [1.5, 1.0], atol=1e-3)  # its home, the region centre
 
 
 @pytest.mark.parametrize("name", robots.available())

@@ -1,4 +1,5 @@
-"""Reward-weighted regression: spec checks 12-14 (algorithms.md section 9) and the estimator contract."""
+"""Reward-weighted regression (Peters & Schaal 2007): the M step, the temperature update, the
+recursive form and the estimator contract."""
 
 import numpy as np
 import pytest

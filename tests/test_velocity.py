@@ -1,4 +1,4 @@
-"""Resolved-velocity laws (spec check 11): identities against pinv oracles, damped least squares,
+"""Resolved-velocity laws (Liegeois 1977; Nakamura 1991): identities against pinv oracles, damped least squares,
 boundedness at a singularity, and the servo of the resolved-velocity controller."""
 
 import numpy as np

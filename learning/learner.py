@@ -381,7 +381,7 @@ class OnlineRWR:
         local = self.fields.locate(self.inputs.z(snap), allocate=False)
         if not len(local.w):
             return 0.0, 0.0
-        return float(local.w.max()), float(local.w @ self.fields.effective_samples(local.idx))
+        return local.support, float(local.w @ self.fields.effective_samples(local.idx))
 
     def predict_samples(self, snap, s, context: bool = False) -> tuple[np.ndarray, float, float]:
         """:meth:`predict` with :meth:`support_samples` (``w_max``, ``n_eff``) from one pass over
@@ -394,7 +394,7 @@ class OnlineRWR:
         if not len(local.w):
             return u, 0.0, 0.0
         n = self.fields.samples_at(local, ctx) if context else self.fields.effective_samples(local.idx)
-        return u, float(local.w.max()), float(local.w @ n)
+        return u, local.support, float(local.w @ n)
 
     def explore(self, snap, scale: float | None = None) -> np.ndarray:
         """One exploration draw at ``snap`` with scale ``scale`` (default ``config.sigma``)."""

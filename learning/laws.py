@@ -84,7 +84,8 @@ class _Gated:
         self.steps = self.unsupported = self.fallbacks = 0
 
     def _supported(self, w: float, n_eff: float) -> bool:
-        return w >= self.w_min and n_eff >= self.n_min
+        # n_eff is NaN where no maturity threshold asked for it
+        return w >= self.w_min and (self.n_min == 0 or n_eff >= self.n_min)
 
     def _support(self, snap, s) -> tuple[float, float]:
         """``(w, n_eff)`` at ``snap`` for context ``s``, before ``act()`` would allocate a field
@@ -100,7 +101,20 @@ class _Gated:
             y, w, n_eff = self.learner.predict_samples(snap, s, self.context)
         else:
             (y, w), n_eff = self.learner.predict_supported(snap, s), math.nan
-        return y, w, n_eff, self._supported(w, 0.0 if math.isnan(n_eff) else n_eff)
+        return y, w, n_eff, self._supported(w, n_eff)
+
+    def _explored_fallback(self, snap, s, fallback) -> tuple[np.ndarray | None, float, float]:
+        """While exploring with a fallback: ``(y, w, n_eff)`` with ``y`` the command of
+        ``fallback()`` plus exploration, recorded as the learner's sample, where ``snap`` is not
+        supported; ``y`` None where it is (the learned law acts)."""
+        w, n_eff = self._support(snap, s)
+        if self._supported(w, n_eff):
+            return None, w, n_eff
+        self.unsupported += 1
+        self.fallbacks += 1
+        y = fallback() + self.learner.explore(snap)
+        self.learner.record(snap, y)
+        return y, w, n_eff
 
     def summary(self) -> dict:
         """``unsupported_fraction`` and ``fallback_fraction`` of the steps since :meth:`reset`."""
@@ -133,12 +147,8 @@ class LearnedTorque(_Gated):
         if self.explore:
             n_eff = math.nan
             if self.fallback != "none":  # behaviour in new states: the fallback, explored and recorded
-                w, n_eff = self._support(snap, xdd_ref)
-                if not self._supported(w, 0.0 if math.isnan(n_eff) else n_eff):
-                    self.unsupported += 1
-                    self.fallbacks += 1
-                    u = self._fallback(snap, task, xdd_ref, u1) + self.learner.explore(snap)
-                    self.learner.record(snap, u)
+                u, w, n_eff = self._explored_fallback(snap, xdd_ref, lambda: self._fallback(snap, task, xdd_ref, u1))
+                if u is not None:
                     return LearnedCommand(u, w, False, True, n_eff)
             u = self.learner.act(snap, xdd_ref)
             w = self.learner.last_support
@@ -184,15 +194,12 @@ class LearnedRate(_Gated):
     def __call__(self, kin, A, xd_ref, qd0) -> RateCommand:
         self.steps += 1
         if self.explore:
+            qd = None
             if self.fallback != "none":
-                w, n_eff = self._support(kin, xd_ref)
-                if not self._supported(w, 0.0 if math.isnan(n_eff) else n_eff):
-                    self.unsupported += 1
-                    self.fallbacks += 1
-                    qd = self._fallback(kin, A, xd_ref, qd0) + self.learner.explore(kin)
-                    self.learner.record(kin, qd)
-                    return RateCommand(qd, math.nan, math.nan, 0.0, math.nan)
-            return RateCommand(self.learner.act(kin, xd_ref), math.nan, math.nan, 0.0, math.nan)
+                qd, _, _ = self._explored_fallback(kin, xd_ref, lambda: self._fallback(kin, A, xd_ref, qd0))
+            if qd is None:
+                qd = self.learner.act(kin, xd_ref)
+            return RateCommand(qd, math.nan, math.nan, 0.0, math.nan)
         qd, _, _, supported = self._predict(kin, xd_ref)
         if not supported:
             self.unsupported += 1

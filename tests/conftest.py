@@ -6,7 +6,7 @@ from hypothesis import settings  # noqa: E402
 
 # The same examples on every run and machine: a test that fails, fails again (hypothesis would
 # otherwise draw new random examples each run, and a rare ill-conditioned draw would make CI
-# flaky instead of being investigated: e.g. test_laws' null-space purity on planar3 at seed
-# 11807750 measures 1.16e-10 against its 1e-10, the round-off of a difference of two laws).
+# flaky instead of being investigated: the null-space purity identity once measured the round-off
+# of a difference of two laws at one draw in three runs, until it was normalised by the operands).
 settings.register_profile("opspace", derandomize=True, database=None)
 settings.load_profile("opspace")

@@ -107,28 +107,38 @@ def test_bad_arguments_exit_2_with_one_line_before_any_work(capsys, argv, match)
     assert match in err and len(err.splitlines()) == 1, err
 
 
-def test_region_schedule_keys_apply_over_the_region_only_and_the_spec_overrides_them():
-    # [learner.osc.region] may carry schedule keys (train fallback, maturity, babbling reference)
-    # besides learner settings: the panda's apply to the region curriculum, never to the preset
+def test_region_settings_are_derived_a_robot_table_overrides_them_and_the_spec_overrides_both():
+    # over the region every arm gets learning.derived's rules (settings and support schedule keys),
+    # never on the preset; a robot's own [learner.osc.region] goes on top, the spec above it
+    import copy
+    import dataclasses
+
+    from learning.derived import region_settings
     from opspace.experiments.learning import SCHEDULE_DEFAULTS, Spec, plan
+    from osc.metrics import get_metric
     from robots.errors import InvalidValueError, UnknownNameError
 
     panda = robots.load("panda")
-    table = panda.defaults.learner["osc"]["region"]
-    region = plan(panda, Spec(curriculum="region"))
+    for robot in (panda, robots.load("planar3")):
+        derived = region_settings(robot, "osc", get_metric("khatib"))
+        region = plan(robot, Spec(curriculum="region"))
+        assert (region.train_fallback, region.maturity, region.maturity_context) == (
+            derived["train_fallback"], derived["maturity"], derived["maturity_context"])  # fmt: skip
+        for key in ("prior", "field_space", "width_q", "forgetting", "weighting", "sigma"):
+            assert getattr(region.config, key) == derived[key], (robot.name, key)
+        assert "region" not in robot.defaults.learner["osc"], f"{robot.name} carries a tuned region table"
     preset = plan(panda, Spec(curriculum="figure8"))
-    assert region.train_fallback == table["train_fallback"] and region.maturity == table["maturity"]
-    assert region.maturity_context == table["maturity_context"]
-    assert region.config.width_q == table["width_q"]
     assert (preset.train_fallback, preset.maturity, preset.maturity_context) == ("none", 0.0, False)
     assert preset.schedule["babble_reference"] == SCHEDULE_DEFAULTS["babble_reference"]
     assert preset.config.width_q == panda.defaults.learner["osc"]["width_q"]
+    learner = copy.deepcopy(dict(panda.defaults.learner))
+    learner["osc"]["region"] = {"width_q": 0.2, "maturity": 50.0}
+    panda.defaults = dataclasses.replace(panda.defaults, learner=learner)
+    mine = plan(panda, Spec())
+    assert (mine.config.width_q, mine.maturity, mine.train_fallback) == (0.2, 50.0, "nominal")
     mine = plan(panda, Spec(train_fallback="posture", maturity=5.0, maturity_context=False, babble_reference="region"))
     assert (mine.train_fallback, mine.maturity, mine.maturity_context) == ("posture", 5.0, False)
     assert mine.schedule["babble_reference"] == "region"
-    # planar3's region table holds a learner setting only: its schedule is the default one
-    p3 = plan(robots.load("planar3"), Spec())
-    assert (p3.train_fallback, p3.maturity, p3.schedule["babble_reference"]) == ("none", 0.0, "default")
     with pytest.raises(InvalidValueError, match="maturity"):
         plan(panda, Spec(maturity=-1.0))
     with pytest.raises(UnknownNameError, match="babble reference"):

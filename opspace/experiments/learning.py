@@ -33,6 +33,7 @@ import robots
 from learning import consistency as cc
 from learning.babbling import CartesianBabbling, Exploring, ExploringRate, JointBabbling, TransposeRate
 from learning.config import LEARNED_LAWS, LearnerConfig, kind_config
+from learning.derived import region_settings
 from learning.laws import FALLBACKS, learned_law, rate_servo
 from learning.learner import make_learner
 from learning.support import SupportRule
@@ -183,7 +184,10 @@ def plan(robot, spec: Spec, urdf: dict | None = None) -> Plan:
     tables = robot.defaults.learner.get(spec.kind, {})
     schedule = {**SCHEDULE_DEFAULTS, **({"babbler": "rate", "babble_s": 20.0, "probe_s": 20.0} if spec.kind == "resolved_velocity" else {})}
     schedule.update(tables.get("schedule", {}))
-    region_table = tables.get("region", {}) if spec.curriculum == "region" else {}
+    region_table = {}
+    if spec.curriculum == "region":  # the derived rules, the robot's own region table on top
+        metric = get_metric(spec.metric or "khatib") if spec.kind == "osc" else None
+        region_table = {**region_settings(robot, spec.kind, metric), **tables.get("region", {})}
     schedule.update({k: v for k, v in region_table.items() if k in SCHEDULE_DEFAULTS})
     unknown = set(schedule) - set(SCHEDULE_DEFAULTS)
     if unknown:
@@ -211,8 +215,8 @@ def plan(robot, spec: Spec, urdf: dict | None = None) -> Plan:
     babbling_fields = {k: (tuple(v) if isinstance(v, list) else v) for k, v in babbling_fields.items()}
     if spec.null_amplitude is not None:
         babbling_fields["null_amplitude"] = spec.null_amplitude
-    region_settings = {k: v for k, v in region_table.items() if k not in SCHEDULE_DEFAULTS}
-    overrides = {**region_settings, **settings, **spec.overrides}
+    region_fields = {k: v for k, v in region_table.items() if k not in SCHEDULE_DEFAULTS}
+    overrides = {**region_fields, **settings, **spec.overrides}
     if spec.kind == "osc":
         overrides["metric"] = get_metric(spec.metric or "khatib").name
     if spec.sigma is not None:

@@ -28,10 +28,10 @@ from osc.qp import (
     SPEED_MARGIN,
     QPLaw,
     QPLimits,
-    _viability,
     braking_deceleration,
     max_deceleration,
 )
+from osc.qp.viability import _viability
 from robots.errors import InvalidValueError, NonFiniteError, OpspaceError, ShapeError
 
 SPEED_RTOL = 1e-9  # speeds: the bound holds to the solver's round-off

@@ -145,14 +145,16 @@ def test_frame_names_are_resolved_or_reported(tmp_path):
 
 
 def test_a_users_spatial_arm_starts_learning_over_the_region_behind_the_nominal_law():
-    """The generic spatial region tables reach a URDF arm: over the region the nominal law drives
-    immature states while it learns (both kinds); the figure-eight preset is untouched."""
+    """The derived region settings reach a URDF arm: over the region the nominal law drives
+    immature states while it learns (both kinds), 9 samples per coefficient of a field's model
+    (3n + 1 = 22 on 7 joints), the projected weighting on this light-wristed arm; the
+    figure-eight preset is untouched."""
     from opspace.experiments.learning import Spec, plan
 
     arm = robots.from_urdf(ERD("xarm_description/urdf/xarm7.urdf"), "link_eef")
     osc = plan(arm, Spec())
-    settings = (osc.train_fallback, osc.maturity, osc.maturity_context, osc.config.width_q)
-    assert settings == ("nominal", 1000.0, True, 0.1)
+    settings = (osc.train_fallback, osc.maturity, osc.maturity_context, osc.config.width_q, osc.config.weighting)
+    assert settings == ("nominal", 9.0 * 22, True, 0.1, "projected")
     rv = plan(arm, Spec(kind="resolved_velocity"))
     assert (rv.train_fallback, rv.maturity) == ("nominal", 200.0)
     preset = plan(arm, Spec(curriculum="figure8", heldout=0))

@@ -29,10 +29,16 @@ def _no_command_left_running():
             proc.wait()
 
 
+def _default_sigint() -> None:
+    # the command as a terminal starts it: a shell's background job (`pytest &`) inherits SIGINT
+    # ignored, and Python then never raises KeyboardInterrupt, whatever the command does
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _opspace(*argv, **kwargs):
     proc = subprocess.Popen(
         [sys.executable, "-m", "opspace", *argv], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-        **kwargs,
+        preexec_fn=_default_sigint, **kwargs,
     )  # fmt: skip
     _STARTED.append(proc)
     return proc

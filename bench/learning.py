@@ -4,10 +4,11 @@ run so that the ratios hold across machines.
 
 For each robot (``planar3``, ``panda``) and learner kind -- ``learn_osc`` (torque learner,
 Khatib metric, the robot's :func:`learning.config.kind_config`) and ``learn_rv``
-(resolved-velocity learner) -- a learner is first trained on the robot's own schedule with the
-figure-eight preset (:func:`opspace.experiments.learning.train_one`, shortened) so that its
-fields exist; then, from
-a state on the reference (the analytic loop's after two periods, at phase 0):
+(resolved-velocity learner) -- a learner is first trained on the robot's own schedule over its
+training region with its derived settings (:func:`opspace.experiments.learning.train_one`,
+shortened; ``curriculum="figure8"`` for the single-curve preset) so that its fields exist; then,
+from a state on the reference (the analytic loop's after two periods, at phase 0), with the
+training fallback where the learner is not yet trusted, as in training:
 
 * ``learner_step_us`` -- one learning step as it runs in the loop: the learned law with
   exploration (active fields, blend, exploration draw; for ``learn_rv`` inside the rate servo)
@@ -25,7 +26,8 @@ a state on the reference (the analytic loop's after two periods, at phase 0):
   divergence threshold or a simulation error; its figures are then per simulated second of the
   part that ran), ``learn_loop_max_err_m``,
   ``trained_diverged_s`` (the training run's divergence time, None: none);
-* ``n_receptive_fields``, ``active_fields`` (blended at the timed state), ``sim_step_us`` and
+* ``n_receptive_fields``, ``active_fields`` (blended at the timed state), ``timed_state_supported``
+  (the learned law, not the fallback, drives there), ``sim_step_us`` and
   ``kinematics_us`` (references, :func:`bench.reference_us`).
 
 Loops are timed alternately (learned, analytic, learned, ...) and the medians kept, so a load
@@ -65,14 +67,14 @@ def _analytic_loop(robot, sim, controller, seconds: float) -> float:
     return time.perf_counter() - t0
 
 
-def bench_kind(robot_name: str, kind: str, quick: bool = False) -> dict:
+def bench_kind(robot_name: str, kind: str, quick: bool = False, curriculum: str = "region") -> dict:
     robot = robots.load(robot_name)
     reference = default_reference(robot)
     # the robot's schedule, its online phase cut to the hand-over and a few periods: the timings
-    # need fields and statistics like a learner's, not a finished learner
-    # the figure-eight preset: a learner that tracks the timed reference (the region default
-    # diverges on the 7-DoF arms within this budget; a diverged learner times nothing useful)
-    preset = dict(second=False, ablation=False, curriculum="figure8", heldout=0)
+    # need fields and statistics like a learner's, not a finished learner; over the region (the
+    # default of `opspace learn`, its derived settings) the loops run as training does, the
+    # training fallback driving where the learner is not yet trusted
+    preset = dict(second=False, ablation=False, curriculum=curriculum, heldout=0)
     first = plan(robot, Spec(kind=kind, **preset))
     babble_s = min(first.babble_s, 20.0) if quick else first.babble_s
     track_s = first.hold_s + first.ramp_s + first.reference_period * (1 if quick else 3)
@@ -81,7 +83,7 @@ def bench_kind(robot_name: str, kind: str, quick: bool = False) -> dict:
     run = train_one(robot, p, "A", 0, p.babbling, p.config)
     learner = run.learner
     dt = 1e-3
-    law = learned_law(learner, explore=True, dt=dt)
+    law = learned_law(learner, explore=True, dt=dt, fallback=p.train_fallback)
     analytic = make_law("resolved_velocity" if kind == "resolved_velocity" else "khatib", robot)
     khatib = make_law("khatib", robot)
     # the timed loops start on the reference: the analytic Khatib loop run for two whole
@@ -99,7 +101,7 @@ def bench_kind(robot_name: str, kind: str, quick: bool = False) -> dict:
         t0 = time.perf_counter()
         # a diverging learner stops the loop (its cost is then timed per simulated second of
         # what ran; the flag below says so)
-        behaviour = Controller(robot, learned_law(trial, explore=True, dt=dt), reference, None)
+        behaviour = Controller(robot, learned_law(trial, explore=True, dt=dt, fallback=p.train_fallback), reference, None)
         hist = train(trial, sim, behaviour, loop_s, TRACKING)
         learn_wall.append(time.perf_counter() - t0)
         learned_sim.append(max(hist.diverged_at, dt) if hist.diverged_at is not None else loop_s)
@@ -143,6 +145,7 @@ def bench_kind(robot_name: str, kind: str, quick: bool = False) -> dict:
     out["trained_diverged_s"] = run.history.diverged_at
     out["n_receptive_fields"] = learner.fields.n_fields_
     out["active_fields"] = len(learner.fields.locate(learner.inputs.z(snap), allocate=False).idx)
+    out["timed_state_supported"] = bool(learner.query(snap, xdd).support.supported)
     out.update(reference_us(robot, snap, law(snap, ctrl.task, xdd, None, target).u, repeat))
     return out
 

@@ -88,9 +88,13 @@ def region_settings(robot, kind: str, metric=None) -> dict:
     """The derived settings of the learned law ``kind`` over ``robot``'s training region:
     :class:`~learning.config.LearnerConfig` fields and the support rule's schedule keys
     (``train_fallback``, ``maturity``, ``maturity_context``). ``metric``: the torque law's metric
-    (an :class:`osc.metrics.Metric`); unused for a velocity law."""
+    (an :class:`osc.metrics.Metric`, default Khatib's); unused for a velocity law."""
     if kind == "resolved_velocity":
         return {"train_fallback": "nominal", "maturity": RATE_MATURITY}
+    if metric is None:
+        from osc.metrics import get_metric
+
+        metric = get_metric("khatib")
     sigma = exploration_scale(robot, metric)
     quiet = baseline_noise(robot, metric, sigma) <= BASELINE_NOISE_LIMIT
     return {

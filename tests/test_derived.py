@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import robots
-from learning.derived import EXPLORATION_ACCEL, exploration_scale, region_settings
+from learning.derived import BASELINE_NOISE_LIMIT, EXPLORATION_ACCEL, baseline_noise, exploration_scale, region_settings
 from learning.exploration import Gaussian
 from osc.metrics import get_metric
 
@@ -49,3 +49,24 @@ def test_region_settings_are_valid_learner_settings_for_both_laws():
         assert schedule["train_fallback"] == "nominal" and schedule["maturity"] > 0
         config = kind_config(kind, robot, **settings)
         assert all(getattr(config, k) == v for k, v in settings.items())
+
+
+@pytest.mark.parametrize("robot_name", ROBOTS)
+def test_baseline_noise_ratio_against_pinocchio_and_the_weighting_it_picks(robot_name):
+    # rho = 2 sqrt(g^T M^-1 g) / (sigma sqrt(n - m)) with g and M from Pinocchio's own gravity and
+    # CRBA (not the snapshot's); 1e-10 relative. Both registered arms are well below the limit
+    # (planar3 78, the panda 254 at their derived sigma) and get the baseline weighting; the
+    # xArm7 (1133) gets the projected one (tests/test_defaults.py)
+    import pinocchio as pin
+
+    robot = ROBOTS[robot_name]
+    data = robot.model.createData()
+    g = pin.computeGeneralizedGravity(robot.model, data, robot.q_home)
+    M = pin.crba(robot.model, data, robot.q_home)
+    M = np.triu(M) + np.triu(M, 1).T
+    metric, sigma = get_metric("khatib"), 0.2
+    rho = 2.0 * np.sqrt(g @ np.linalg.solve(M, g)) / (sigma * np.sqrt(robot.nv - robot.m))
+    assert baseline_noise(robot, metric, sigma) == pytest.approx(rho, rel=1e-10)
+    settings = region_settings(robot, "osc", metric)
+    assert baseline_noise(robot, metric, settings["sigma"]) < 0.6 * BASELINE_NOISE_LIMIT
+    assert settings["weighting"] == "baseline"

@@ -184,9 +184,9 @@ def plan(robot, spec: Spec, urdf: dict | None = None) -> Plan:
     tables = robot.defaults.learner.get(spec.kind, {})
     schedule = {**SCHEDULE_DEFAULTS, **({"babbler": "rate", "babble_s": 20.0, "probe_s": 20.0} if spec.kind == "resolved_velocity" else {})}
     schedule.update(tables.get("schedule", {}))
+    metric = get_metric(spec.metric or "khatib") if spec.kind == "osc" else None
     region_table = {}
     if spec.curriculum == "region":  # the derived rules, the robot's own region table on top
-        metric = get_metric(spec.metric or "khatib") if spec.kind == "osc" else None
         region_table = {**region_settings(robot, spec.kind, metric), **tables.get("region", {})}
     schedule.update({k: v for k, v in region_table.items() if k in SCHEDULE_DEFAULTS})
     unknown = set(schedule) - set(SCHEDULE_DEFAULTS)
@@ -218,7 +218,7 @@ def plan(robot, spec: Spec, urdf: dict | None = None) -> Plan:
     region_fields = {k: v for k, v in region_table.items() if k not in SCHEDULE_DEFAULTS}
     overrides = {**region_fields, **settings, **spec.overrides}
     if spec.kind == "osc":
-        overrides["metric"] = get_metric(spec.metric or "khatib").name
+        overrides["metric"] = metric.name
     if spec.sigma is not None:
         overrides["sigma"] = spec.sigma
     if not spec.reward:

@@ -121,6 +121,7 @@ def bench_kind(robot_name: str, kind: str, quick: bool = False, curriculum: str 
     next_snap = robot.kinematics(sim.q, sim.v)
     qacc = sim.qacc.copy()
     learner.observe(qacc, next_snap)
+    supported = bool(learner.query(snap, xdd).support.supported)  # before the repeats corrupt the model
     repeat = 500 if quick else 3000
 
     def learn_step():
@@ -145,7 +146,7 @@ def bench_kind(robot_name: str, kind: str, quick: bool = False, curriculum: str 
     out["trained_diverged_s"] = run.history.diverged_at
     out["n_receptive_fields"] = learner.fields.n_fields_
     out["active_fields"] = len(learner.fields.locate(learner.inputs.z(snap), allocate=False).idx)
-    out["timed_state_supported"] = bool(learner.query(snap, xdd).support.supported)
+    out["timed_state_supported"] = supported
     out.update(reference_us(robot, snap, law(snap, ctrl.task, xdd, None, target).u, repeat))
     return out
 

@@ -67,8 +67,9 @@ SCHEDULE_DEFAULTS = {
     "babble_reference": "default",
 }
 """Schedule keys of ``[learner.<kind>.schedule]`` and their defaults (a user's arm gets these).
-``[learner.<kind>.region]`` may set schedule keys too (besides learner settings): they apply
-when training over the region. ``train_fallback`` and ``maturity``: the online phase's behaviour
+Over the region the settings derived from the arm (:func:`learning.derived.region_settings`) set
+the support rule's keys, and a robot's ``[learner.<kind>.region]`` may set schedule keys too
+(besides learner settings), on top of them. ``train_fallback`` and ``maturity``: the online phase's behaviour
 in unsupported states, its maturity threshold and whether the samples are counted at the
 query's context (:class:`Spec`); ``babble_reference``: what the
 babbler tracks, ``"default"`` (the robot's reference) or ``"region"`` (a seeded curriculum of
@@ -98,7 +99,8 @@ class Spec:
         sigma: exploration scale while tracking (None: the configuration's).
         curriculum: what the online phase tracks: ``"region"`` (seeded random circles,
             figure-eights and point-to-point moves inside the robot's training region, one after
-            another; the robot's ``[learner.<kind>.region]`` settings apply) or ``"figure8"``
+            another; the settings derived from the arm apply, under the robot's own
+            ``[learner.<kind>.region]`` if it has one) or ``"figure8"``
             (the robot's default reference, the preset).
         heldout: random held-out trajectories of the region evaluated after training (besides
             the named figure8, circle and point fitted into it); 0: none.

@@ -1,15 +1,18 @@
-"""The registered robots: each folder ``robots/<name>/`` with a ``robot.toml`` is one.
+"""The registered robots: each folder ``robots/<name>/`` with a ``robot.toml`` is one, and so is
+each such folder inside a directory listed in the environment variable ``OPSPACE_ROBOTS``
+(``os.pathsep``-separated), for arms kept outside the installed package.
 
 A ``robot.toml`` has a ``[model]`` table (``urdf`` relative to the folder, or
 ``example_robot_data`` naming a URDF of that wheel; ``task_frame``, ``task_rows``,
 ``lock_joints``, ``gravity``, ``limits_source``), a ``[defaults]`` table (see
 :mod:`robots.defaults`) and a ``[learner]`` table of tuned learner settings. Adding an arm is
-adding a folder; nothing in the code names it.
+adding a folder of data (no Python file); nothing in the code names it.
 """
 
 from __future__ import annotations
 
 import importlib.metadata
+import os
 from pathlib import Path
 
 from .defaults import from_table, read_table
@@ -17,6 +20,7 @@ from .errors import InvalidValueError, ModelFileError, UnknownNameError
 from .robot import Robot, from_urdf
 
 _HERE = Path(__file__).resolve().parent
+SEARCH_PATH_VARIABLE = "OPSPACE_ROBOTS"
 
 
 def example_robot_data_urdf(relative: str) -> Path:
@@ -34,12 +38,29 @@ def example_robot_data_urdf(relative: str) -> Path:
     raise InvalidValueError(f"example-robot-data has no file ending in {suffix!r}")
 
 
+def search_path() -> tuple[Path, ...]:
+    """Directories whose ``<name>/robot.toml`` folders are robots: the package's own, then those
+    of ``OPSPACE_ROBOTS`` in order (each must exist)."""
+    extra = [Path(p) for p in os.environ.get(SEARCH_PATH_VARIABLE, "").split(os.pathsep) if p]
+    for d in extra:
+        if not d.is_dir():
+            raise InvalidValueError(f"{SEARCH_PATH_VARIABLE}: {str(d)!r} is not a directory (expected folders of robots)")
+    return (_HERE, *extra)
+
+
 def _folders() -> dict[str, Path]:
-    return {p.parent.name: p for p in sorted(_HERE.glob("*/robot.toml"))}
+    found: dict[str, Path] = {}
+    for d in search_path():
+        for toml in sorted(d.glob("*/robot.toml")):
+            name = toml.parent.name
+            if name in found:
+                raise ModelFileError(f"two robots named {name!r}: {found[name]} and {toml} (rename one folder)")
+            found[name] = toml
+    return found
 
 
 def available() -> tuple[str, ...]:
-    """Names accepted by :func:`load`: the folders of ``robots/`` that hold a ``robot.toml``."""
+    """Names accepted by :func:`load`: the folders of :func:`search_path` that hold a ``robot.toml``."""
     return tuple(_folders())
 
 
@@ -67,5 +88,6 @@ def load(name: str) -> Robot:
         gravity=tuple(spec.get("gravity", (0.0, 0.0, -9.81))),
         limits_source=spec.get("limits_source"),
     )
-    robot.defaults = from_table({**defaults_table, "learner": table.get("learner", {})}, robot, f"robots/{name}/robot.toml")
+    source = f"robots/{name}/robot.toml" if path.parent.parent == _HERE else str(path)
+    robot.defaults = from_table({**defaults_table, "learner": table.get("learner", {})}, robot, source)
     return robot

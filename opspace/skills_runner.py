@@ -12,11 +12,11 @@ import argparse
 import json
 import os
 import sys
-from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 import numpy as np
 
+from opspace.experiments.video import render_video
 from opspace.processes import WorkerPool
 from robots.files import save_text_atomic
 
@@ -29,10 +29,6 @@ COMPARISON = {
 }
 """The benchmark: per task the rollout budget and the evaluation seeds of each method (from 1000
 on; every setting was chosen on seeds 0-9)."""
-_PANDA_URDF = "panda_description/urdf/panda.urdf"
-_GL_AT_START = os.environ.get("MUJOCO_GL", "").lower()
-"""MuJoCo picks its OpenGL backend when it is first imported: only an off-screen backend chosen
-before then can render in this process (a failed GLFW attempt may abort it outright)."""
 
 
 GRADIENT_METHODS = ("fd", "enac", "reinforce", "gpomdp")
@@ -235,44 +231,14 @@ def plot_curves(curves: dict, path, title: str = "") -> None:
     plt.close(fig)
 
 
-def _render(model_xml: str, qpos, t, path, fps, width, height) -> int:
-    import mujoco
-
-    from robots.render import record
-
-    return record(path, mujoco.MjModel.from_xml_string(model_xml), qpos, t, fps=fps, width=width, height=height)
-
-
-def render_video(xml: str, qpos, t, path, fps: int = 30, width: int = 480, height: int = 360) -> None:
-    """Write the video of ``qpos`` (K, nq) at times ``t`` [s], (K,), of the MJCF ``xml`` to
-    ``path`` (.gif, or .mp4 with imageio): :func:`robots.render.record`, in this process if it
-    started with ``MUJOCO_GL=egl`` (or ``osmesa``), otherwise in a fresh process started with it
-    (``opspace track --video`` and ``opspace learn --video`` can call this with
-    ``robots.render.with_meshes(robot, robot.mjcf, urdf)`` and their log's ``q`` and ``t``)."""
-
-    from robots.errors import SimulationError
-
-    job = (xml, np.asarray(qpos), np.asarray(t), str(path), fps, width, height)
-    if _GL_AT_START in ("egl", "osmesa"):
-        _render(*job)
-        return
-    os.environ["MUJOCO_GL"] = "egl"  # read by the spawned process's first import of mujoco
-    try:
-        with WorkerPool(1) as pool:
-            pool.submit(_render, *job).result()
-    except BrokenProcessPool as exc:
-        raise SimulationError(f"the rendering process died ({exc}); is EGL available (MUJOCO_GL=egl)?") from exc
-
-
 def record_video(task, theta, path, fps: int = 30, width: int = 480, height: int = 360):
-    """Run the mean policy ``theta`` once and write its video (:func:`render_video`), the Panda
+    """Run the mean policy ``theta`` once and write its video (:func:`opspace.experiments.video.render_video`), the arm
     drawn with its STL meshes; returns the rollout's outcome."""
-    import robots
     from robots.render import with_meshes
 
     traj = task.integrate(np.asarray(theta, dtype=float)[None])
     rec, outcome = task.run_record(task.references(traj)[0])
-    xml = with_meshes(task.robot, task.scene_mjcf(), robots.example_robot_data_urdf(_PANDA_URDF))
+    xml = with_meshes(task.robot, task.scene_mjcf(), task.robot.urdf_path)
     render_video(xml, rec.qpos, rec.t, path, fps, width, height)
     return outcome
 
@@ -286,10 +252,9 @@ def filmstrip(task, thetas: dict, path, times, width: int = 320, height: int = 2
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    import robots
     from robots.render import frames, model_with_meshes
 
-    model = model_with_meshes(task.robot, task.scene_mjcf(), robots.example_robot_data_urdf(_PANDA_URDF))
+    model = model_with_meshes(task.robot, task.scene_mjcf(), task.robot.urdf_path)
     fig, axes = plt.subplots(len(thetas), len(times), figsize=(3 * len(times), 2.4 * len(thetas)), squeeze=False)
     for row, (label, theta) in zip(axes, thetas.items(), strict=True):
         rec, _ = task.run_record(task.references(task.integrate(np.asarray(theta, dtype=float)[None]))[0])

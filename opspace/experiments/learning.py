@@ -44,6 +44,8 @@ from osc.references import default_reference
 from osc.region import Region, fit_named, random_curriculum, random_references
 from robots.errors import InvalidValueError, UnknownNameError
 
+from .workers import train_all
+
 CURRICULA = ("region", "figure8")
 HELDOUT_TRAJECTORIES = 10
 HELDOUT_SEED = 2**31 - 1
@@ -581,11 +583,9 @@ def _absent(*median_errors) -> bool:
 
 def run(robot, spec: Spec, n_jobs: int = 1, progress: bool = False, urdf: dict | None = None) -> dict:
     """Plan, train every learner (in ``n_jobs`` processes when > 1) and report (module docstring)."""
-    from .workers import train_all
-
     p = plan(robot, spec, urdf)
     t0 = time.perf_counter()
-    runs = train_all(robot, p, jobs(p), n_jobs, progress)
+    runs = train_all(robot, p, jobs(p), train_one, robot_of, n_jobs, progress)
     if spec.curriculum == "region":
         for run_ in runs.values():
             run_.learner.region = Region.of(robot)

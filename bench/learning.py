@@ -156,7 +156,33 @@ def run(quick: bool = False) -> dict:
     return {name: {key: bench_kind(name, kind, quick) for key, kind in BENCHED_LAWS.items()} for name in ("planar3", "panda")}
 
 
+KERNEL_KEYS = ("learner_step_us", "khatib_us", "learner_step_over_khatib", "learn_loop_realtime_x",
+               "analytic_loop_realtime_x", "n_receptive_fields", "active_fields")  # fmt: skip
+
+
+def compiled_against_numpy(robot_name: str, kind: str = "osc", rounds: int = 2) -> dict:
+    """``{"compiled": [...], "numpy": [...]}``: :func:`bench_kind` (quick) with the receptive
+    fields' compiled kernels and with their NumPy path, alternately ``rounds`` times each
+    (:data:`KERNEL_KEYS` of every round): what the numba dependency buys for a whole learner."""
+    import learning.fields as fields_mod
+
+    out = {"compiled": [], "numpy": []}
+    try:
+        for _ in range(rounds):
+            for path in out:
+                fields_mod._KERNELS = None if path == "compiled" else False  # None: look for numba again
+                r = bench_kind(robot_name, kind, quick=True)
+                out[path].append({k: r[k] for k in KERNEL_KEYS})
+    finally:
+        fields_mod._KERNELS = None
+    return out
+
+
 if __name__ == "__main__":
     import json
+    import sys
 
-    print(json.dumps(run(quick=True), indent=1))
+    if "--kernels" in sys.argv:  # python -m bench.learning --kernels
+        print(json.dumps({name: compiled_against_numpy(name) for name in ("planar3", "panda")}, indent=1))
+    else:
+        print(json.dumps(run(quick=True), indent=1))

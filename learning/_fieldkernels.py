@@ -1,4 +1,4 @@
-r"""Compiled kernels of :class:`learning.fields.ReceptiveFields` (numba; optional: ``opspace[fast]``).
+r"""Compiled kernels of :class:`learning.fields.ReceptiveFields` (numba).
 
 Why a compiled kernel: a step touches about ten small fields (d = 18 features, 7 outputs on the
 Panda). The arithmetic is a few thousand multiply-adds per field, but NumPy pays several

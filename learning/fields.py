@@ -31,10 +31,10 @@ Only the active fields are touched in a step (blended above ``w_active``, update
 ``w_update``): one pass over the centres finds them, and exponentials, blending and updates
 are computed for the active fields only. Every updated field is refactorised: with the ridge
 held at full strength, ``R_k + rho I`` changes by ``lambda_k``, a rank-one term and
-``(1 - lambda_k) rho I``, which no rank-one update represents exactly. With numba installed
-(``pip install "opspace[fast]"``) both steps run as compiled kernels
-(:mod:`learning._fieldkernels`, several times faster at the same results to rounding);
-otherwise as a few batched NumPy calls.
+``(1 - lambda_k) rho I``, which no rank-one update represents exactly. Both steps run as
+compiled kernels (:mod:`learning._fieldkernels`, numba, a dependency: the whole learner step
+1.6-1.7x faster than the NumPy path, the same results to rounding); where numba cannot be
+imported, as a few batched NumPy calls.
 """
 
 from __future__ import annotations

@@ -17,7 +17,7 @@ def path(request, monkeypatch):
     fields_mod._KERNELS = None
     kernels = fields_mod._kernels()
     if request.param == "compiled" and not kernels:
-        pytest.skip("numba not installed (pip install 'opspace[fast]')")
+        pytest.fail("numba, a dependency, cannot be imported: the compiled kernels are untested")
     monkeypatch.setattr(fields_mod, "_KERNELS", kernels if request.param == "compiled" else False)
     return request.param
 

@@ -80,6 +80,62 @@ def locate(z, C, D, thr, theta, idx, w, dz, A, b, B):  # pragma: no cover - comp
 
 
 @numba.njit(cache=True, fastmath=_FAST)
+def _cholesky(A, inv, bad):  # pragma: no cover - compiled
+    """In place, for every lane ``a`` (the fields, innermost): the Cholesky factor ``L`` of the
+    symmetric ``A[:, :, a]`` in its lower triangle and ``inv[p, a] = 1 / L[p, p]``; a lane that
+    is not positive definite is marked in ``bad`` (its factor is then meaningless)."""
+    d, k = A.shape[0], A.shape[2]
+    for p in range(d):
+        for q in range(p):
+            for a in range(k):
+                A[p, p, a] -= A[p, q, a] * A[p, q, a]
+        for a in range(k):
+            if not A[p, p, a] > 0.0:
+                bad[a] = True
+                A[p, p, a] = 1.0
+            inv[p, a] = 1.0 / np.sqrt(A[p, p, a])
+        for t in range(p + 1, d):
+            for q in range(p):
+                for a in range(k):
+                    A[t, p, a] -= A[t, q, a] * A[p, q, a]
+            for a in range(k):
+                A[t, p, a] *= inv[p, a]
+
+
+@numba.njit(cache=True, fastmath=_FAST)
+def leverage(R, idx, phi, ridge, out):  # pragma: no cover - compiled
+    """``out[a] = phi_a^T (R_i + rho I)^{-1} phi_a`` for the fields ``i = idx[a]`` with their
+    feature vectors ``phi`` (k, d), by Cholesky and one triangular solve (``||L^{-1} phi||^2``);
+    NaN where ``R_i + rho I`` is not positive definite (only possible with ``rho = 0``): the
+    caller solves those another way."""
+    k, d = phi.shape
+    A = np.empty((d, d, k))
+    y = np.empty((d, k))
+    for a in range(k):
+        i = idx[a]
+        for p in range(d):
+            for q in range(p + 1):
+                A[p, q, a] = R[i, p, q]
+            A[p, p, a] += ridge
+            y[p, a] = phi[a, p]
+    bad = np.zeros(k, np.bool_)
+    inv = np.empty((d, k))
+    _cholesky(A, inv, bad)
+    for a in range(k):
+        out[a] = 0.0
+    for p in range(d):  # L y = phi, row by row, and the squared norm of y
+        for q in range(p):
+            for a in range(k):
+                y[p, a] -= A[p, q, a] * y[q, a]
+        for a in range(k):
+            y[p, a] *= inv[p, a]
+            out[a] += y[p, a] * y[p, a]
+    for a in range(k):
+        if bad[a]:
+            out[a] = np.nan
+
+
+@numba.njit(cache=True, fastmath=_FAST)
 def update(R, r, theta, theta0, n_updates, idx, w, dz, s, y, weight, forgetting, ridge, w_update):  # pragma: no cover
     """In place, for the fields ``idx`` with activation ``w > w_update`` (offsets ``dz``): the
     forgotten statistics ``R, r``, ``theta = (R + rho I)^{-1} (r + rho theta0)`` by Cholesky,
@@ -120,21 +176,7 @@ def update(R, r, theta, theta0, n_updates, idx, w, dz, s, y, weight, forgetting,
         n_updates[i] += 1
     bad = np.zeros(k, np.bool_)
     inv = np.empty((d, k))
-    for p in range(d):
-        for q in range(p):
-            for a in range(k):
-                A[p, p, a] -= A[p, q, a] * A[p, q, a]
-        for a in range(k):
-            if not A[p, p, a] > 0.0:
-                bad[a] = True
-                A[p, p, a] = 1.0
-            inv[p, a] = 1.0 / np.sqrt(A[p, p, a])
-        for t in range(p + 1, d):
-            for q in range(p):
-                for a in range(k):
-                    A[t, p, a] -= A[t, q, a] * A[p, q, a]
-            for a in range(k):
-                A[t, p, a] *= inv[p, a]
+    _cholesky(A, inv, bad)
     for t in range(2 * d):  # L Z = X (t < d), then L^T theta = Z, in place in X
         forward = t < d
         p = t if forward else 2 * d - 1 - t

@@ -252,9 +252,15 @@ class ReceptiveFields:
         phi[:, : self.n_ctx] = s
         phi[:, self.n_ctx : -1] = dz
         phi[:, -1] = 1.0
-        A = self._R_[idx] + self.ridge * np.eye(self.n_features)
-        x = np.linalg.solve(A, phi[:, :, None])[:, :, 0]
-        out[sel] = 1.0 / np.maximum(np.einsum("ki,ki->k", phi, x), 1e-300)
+        kernels = _kernels()
+        quad = np.empty(len(idx))
+        if kernels:
+            kernels[2](self._R_, idx, phi, self.ridge, quad)
+        bad = ~np.isfinite(quad) if kernels else np.ones(len(idx), bool)
+        if bad.any():
+            A = self._R_[idx[bad]] + self.ridge * np.eye(self.n_features)
+            quad[bad] = np.einsum("ki,ki->k", phi[bad], np.linalg.solve(A, phi[bad, :, None])[:, :, 0])
+        out[sel] = 1.0 / np.maximum(quad, 1e-300)
         return out
 
     def predict(self, z, s) -> np.ndarray:
@@ -366,7 +372,7 @@ def _ro(a: np.ndarray) -> np.ndarray:
     return a
 
 
-_KERNELS = None  # None: not looked for yet; False: NumPy path; else (locate, update) compiled
+_KERNELS = None  # None: not looked for yet; False: NumPy path; else (locate, update, leverage) compiled
 
 
 def _kernels():
@@ -377,5 +383,5 @@ def _kernels():
         except ImportError:  # numba not installed: the NumPy path, same results
             _KERNELS = False
         else:
-            _KERNELS = (_fieldkernels.locate, _fieldkernels.update)
+            _KERNELS = (_fieldkernels.locate, _fieldkernels.update, _fieldkernels.leverage)
     return _KERNELS

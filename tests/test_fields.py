@@ -100,6 +100,25 @@ def test_only_active_fields_are_updated():
     assert bank.n_updates_.tolist() == [0] * 10 + [1] + [0] * 9
 
 
+@pytest.mark.parametrize("ridge", [1e-2, 0.0])
+def test_samples_at_a_context_is_the_inverse_ridge_leverage(ridge):
+    # n_k = 1 / (phi^T (R_k + rho I)^-1 phi), against the pseudo-inverse where rho = 0 leaves
+    # R_k singular (few samples in a field: the compiled path hands those to the NumPy solve)
+    rng = np.random.default_rng(4)
+    bank = _bank(ridge=ridge, w_update=1e-3)
+    for n in range(300):
+        z = rng.normal(0, 0.2, 3)
+        bank.update(bank.locate(z), rng.standard_normal(2), rng.standard_normal(2), rng.uniform(0.1, 1))
+    for _ in range(20):
+        z, s = rng.normal(0, 0.2, 3), rng.standard_normal(2)
+        loc = bank.locate(z, allocate=False)
+        got = bank.samples_at(loc, s)
+        for k, (i, dz) in enumerate(zip(loc.idx, loc.dz, strict=True)):
+            phi = np.r_[s, dz, 1.0]
+            expect = 1.0 / (phi @ np.linalg.pinv(bank._R_[i] + ridge * np.eye(6)) @ phi)
+            assert got[k] == (pytest.approx(expect, rel=1e-9) if loc.w[k] > bank.w_update else 0.0)
+
+
 def test_state_round_trip_gives_identical_predictions_and_corrupt_state_is_an_error():
     rng = np.random.default_rng(3)
     bank = _bank()

@@ -52,6 +52,30 @@ tau            reward temperature; weight ``omega = exp(-tau c)``               
 sigma, L       exploration scale and shape, ``eps = sigma L xi``, ``L L^T = N^-1``   scalar, (n, n)
 lambda, rho    forgetting of the field statistics; ridge toward the initial theta   scalar
 =============  ==================================================================  ============
+
+Words (each concept, and the names it goes by in the CLI, :class:`~learning.config.LearnerConfig`
+and the code):
+
+====================  =====================================================================
+word                  meaning
+====================  =====================================================================
+learned law           what a learner replaces: ``osc`` (a torque law ``u = mu(q, qd, xdd)``,
+                      ``LearnerConfig.output = "torque"``) or ``resolved_velocity`` (a joint-
+                      velocity law ``qd = mu(q, xd)`` behind a servo, output ``"velocity"``);
+                      ``opspace learn --law``, the keys of ``LEARNED_LAWS`` and
+                      :func:`~learning.config.kind_config`'s ``kind`` name it
+metric                the cost metric ``N`` of a torque law (``--metric``, ``khatib`` ...)
+rate_weight           the cost weight ``W`` of a velocity law (not the reward)
+weighting             the reward that weighs each sample (``omega``), a learner part
+field_space           what the receptive fields are placed over and their context (inputs)
+relabelling           how a sample's target and context are formed from what was measured
+exploration, prior    the other learner parts (exploration noise; a global bias model)
+support               whether a prediction is trusted (:class:`~learning.support.SupportRule`:
+                      activation, and ``maturity`` effective samples, maybe at the context)
+fallback              the law that drives where the learner is not supported
+curriculum, region    what training tracks: the robot's figure-eight preset, or random paths
+                      in its task-space training region
+====================  =====================================================================
 """
 
 # the parts of the online learner register themselves by name (learning.parts)

@@ -18,6 +18,9 @@ from __future__ import annotations
 import ast
 import math
 
+from learning.config import LEARNED_LAWS
+from learning.laws import FALLBACKS
+from opspace.experiments.learning import BABBLE_REFERENCES, CURRICULA
 from osc.metrics import METRICS
 from robots.errors import InvalidValueError, UnknownNameError
 from robots.sensors import SENSORS_HELP
@@ -36,7 +39,7 @@ MAX_HELDOUT = 1000
 
 def add_arguments(p) -> None:
     add_robot_arguments(p)
-    p.add_argument("--law", choices=("osc", "resolved_velocity"), default="osc",
+    p.add_argument("--law", choices=tuple(LEARNED_LAWS), default="osc",
                    help="osc: the torque law u = mu(q, qd, xdd) with --metric; resolved_velocity: qd = mu(q, xd) through a joint servo")  # fmt: skip
     p.add_argument("--metric", choices=METRICS, help="the cost metric N of --law osc (default khatib)")
     p.add_argument("--minutes", type=float, default=6.0, help="simulated experience per learner [min] (default 6)")
@@ -59,12 +62,12 @@ def add_arguments(p) -> None:
         what = "learner B (the two-learner disagreement)" if flag == "second" else "the no-reward ablation"
         g.add_argument(f"--{flag}", dest=flag, action="store_true", default=None, help=f"train {what}")
         g.add_argument(f"--no-{flag}", dest=flag, action="store_false", help=f"skip {what}")
-    p.add_argument("--curriculum", choices=("region", "figure8"), default="region",
+    p.add_argument("--curriculum", choices=CURRICULA, default="region",
                    help="online phase: random references inside the robot's training region (default) or its figure-eight preset")  # fmt: skip
     p.add_argument("--heldout", type=int, default=10, help="random held-out trajectories of the region evaluated (default 10)")
-    p.add_argument("--fallback", choices=("nominal", "posture", "none"), default="nominal",
+    p.add_argument("--fallback", choices=FALLBACKS, default="nominal",
                    help="what the learned law does where it has no support, in the held-out evaluation (default nominal)")  # fmt: skip
-    p.add_argument("--train-fallback", choices=("nominal", "posture", "none"),
+    p.add_argument("--train-fallback", choices=FALLBACKS,
                    help="while learning online, drive unsupported states with this law instead of an extrapolated field "
                         "(default: the robot's schedule; none unless it says otherwise)")  # fmt: skip
     p.add_argument("--maturity", type=float, metavar="N",
@@ -75,7 +78,7 @@ def add_arguments(p) -> None:
                    help="count the samples behind a prediction at its context (task acceleration, joint velocity)")  # fmt: skip
     g.add_argument("--no-maturity-context", dest="maturity_context", action="store_false",
                    help="count each field's samples wherever they were (default: the robot's schedule)")  # fmt: skip
-    p.add_argument("--babble-reference", choices=("default", "region"),
+    p.add_argument("--babble-reference", choices=BABBLE_REFERENCES,
                    help="what the babbler tracks: the robot's reference or random references of its region "
                         "(default: the robot's schedule)")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print the JSON report (otherwise a table)")

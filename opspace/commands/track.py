@@ -9,6 +9,7 @@ keys come from the law's ``summary()``. Any arm: ``--robot NAME`` or ``--urdf FI
 
 from __future__ import annotations
 
+from learning.laws import FALLBACKS
 from osc.catalog import ANALYTIC_LAWS
 from osc.metrics import METRICS
 from osc.references import TRAJECTORIES
@@ -47,7 +48,7 @@ def add_arguments(p) -> None:
     g.add_argument("--qp-solver", help="a qpsolvers solver, rebuilt every step (default: persistent native OSQP)")
     g = p.add_argument_group("--law learned")
     g.add_argument("--model", metavar="FILE.npz", help="a learned law saved by `opspace learn --save FILE.npz`")
-    g.add_argument("--fallback", choices=("nominal", "posture", "none"),
+    g.add_argument("--fallback", choices=FALLBACKS,
                    help="where the learned law has no support: the nominal analytic law (default), the PD posture, or none")  # fmt: skip
 
 
@@ -126,7 +127,6 @@ def _run(args, preset) -> int:
     if args.reference:
         from learning.consistency import from_home
         from osc.paths import horizon, load_reference
-
         from osc.region import Region
 
         # a learned law holds in the region it was trained on; any law, in the robot's region

@@ -42,6 +42,8 @@ class History:
     omega: list = dataclasses.field(default_factory=list)
     diverged_at: float | None = None
     """Time [s] from the start of the phase at which tracking diverged (None: it did not)."""
+    row_s: float | None = None
+    """Simulated seconds per row (``every`` control steps; :func:`train` sets it)."""
 
     KEYS = ("t", "phase", "err", "fields", "tau", "ess", "omega")
 
@@ -59,6 +61,10 @@ class History:
         """Append ``other``'s rows (a later phase); its divergence, if any, is kept."""
         for key in self.KEYS:
             getattr(self, key).extend(getattr(other, key))
+        if self.row_s is None:
+            self.row_s = other.row_s
+        elif other.row_s is not None and not math.isclose(other.row_s, self.row_s):
+            raise InvalidValueError(f"History.extend: rows of {other.row_s} s after rows of {self.row_s} s")
         if other.diverged_at is not None:
             self.diverged_at = other.diverged_at
         return self
@@ -94,7 +100,7 @@ def train(
         raise InvalidValueError(f"duration_s: expected a finite value >= 0 s, got {duration_s}")
     robot, dt = learner.robot, sim.dt
     u_max = np.where(robot.u_max > 0, robot.u_max, np.inf)
-    hist = History()
+    hist = History(row_s=every * dt)
     behaviour.reset()
     t0 = sim.time
     snap = robot.kinematics(sim.q, sim.v)

@@ -400,8 +400,9 @@ def train_one(robot, p: Plan, label: str, seed: int, babbling, config: LearnerCo
     recovery = None
     if change_row is not None:
         err = np.asarray(hist.err)[np.asarray(hist.phase) == TRACKING]
-        rows = _recovery(err, change_row - int(np.sum(np.asarray(hist.phase) == BABBLING)), int(round(p.reference_period / 0.1)))
-        recovery = None if rows is None else rows * 0.1
+        rows_per_period = int(round(p.reference_period / hist.row_s))
+        rows = _recovery(err, change_row - int(np.sum(np.asarray(hist.phase) == BABBLING)), rows_per_period)
+        recovery = None if rows is None else rows * hist.row_s
     return Run(label, learner, hist, curve, sim.q, sim.v, time.perf_counter() - t_wall, after, recovery, plant_payload)
 
 

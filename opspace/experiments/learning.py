@@ -49,7 +49,37 @@ from .workers import train_all
 CURRICULA = ("region", "figure8")
 HELDOUT_TRAJECTORIES = 10
 HELDOUT_SEED = 2**31 - 1
-"""Seed of the held-out trajectories: never a learner's (learners use their seed + 0, 1, 1000, 2000)."""
+"""Seed of the held-out trajectories and the region map: never a learner's (:class:`Seeds`)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Seeds:
+    """Every random stream of one learner's run, from its seed ``learner`` (disjoint from each
+    other for every ``learner`` below 1000, and from :data:`HELDOUT_SEED`)."""
+
+    learner: int
+    """The learner's own exploration (``opspace learn --sensors`` seeds the sensor noise with
+    learner A's)."""
+
+    @property
+    def babbling(self) -> int:
+        """The babbler's exploration."""
+        return self.learner + 1000
+
+    @property
+    def curriculum(self) -> int:
+        """The online phase's random references of the region."""
+        return self.learner + 2000
+
+    @property
+    def babble_curriculum(self) -> int:
+        """The babbler's random references of the region (``babble_reference = "region"``)."""
+        return self.learner + 3000
+
+    @property
+    def second(self) -> int:
+        """Learner B's seed (of learner A's)."""
+        return self.learner + 1
 REGION_MAP_STATES = 1000
 BABBLERS = {"joint": JointBabbling, "cartesian": CartesianBabbling}
 BABBLING_FIELDS = {f.name for cls in BABBLERS.values() for f in dataclasses.fields(cls)}
@@ -88,7 +118,7 @@ class Spec:
         metric: the cost metric (a :class:`~osc.metrics.Metric`) of an ``osc`` learner.
         minutes: simulated experience per learner [min], babbling included (rounded to periods).
         babble_s: babbling [s]; None: the schedule's.
-        seed: learner A's seed; B uses ``seed + 1``.
+        seed: learner A's seed; B uses :attr:`Seeds.second`.
         cycles: evaluation periods; the first is excluded from the RMS.
         payload, friction: the plant's unknown payload [kg] and viscous friction [N m s/rad].
         payload_change: payload [kg] added half way through the online phase.
@@ -356,7 +386,7 @@ def train_one(robot, p: Plan, label: str, seed: int, babbling, config: LearnerCo
     learner.support_rule = SupportRule(n_min=p.maturity, context=p.maturity_context)
     probe = _probe_states(learner, reference, p)
     sim = robots.Simulation(robot, payload=spec.payload, friction=spec.friction)
-    rng = np.random.default_rng(seed + 1000)
+    rng = np.random.default_rng(Seeds(seed).babbling)
     clip = bool(p.schedule["clip_torques"])
     curve = {"t_s": [], "samples": [], "n_receptive_fields": []}
     curve.update({"median_rel_velocity_err": []} if learner.output == "velocity" else
@@ -409,14 +439,14 @@ def train_one(robot, p: Plan, label: str, seed: int, babbling, config: LearnerCo
 def babble_reference(robot, p: Plan, seed: int):
     """What the babbler tracks: the robot's default reference, or (``babble_reference = "region"``
     and a velocity-free torque learner's Cartesian babbler) a seeded curriculum of random
-    references of the training region from the home task point, drawn with ``seed + 3000``
-    (never the online phase's ``seed + 2000`` nor the held-out seed)."""
+    references of the training region from the home task point, drawn with the seed's
+    :attr:`Seeds.babble_curriculum` (never the online phase's nor the held-out seed)."""
     if p.schedule["babble_reference"] != "region" or p.spec.kind != "osc":
         return default_reference(robot)
     region = Region.of(robot)
     n = max(1, math.ceil(p.babble_s / 2.0))
     start = region_point(region, robot.kinematics(robot.q_home).x)
-    return random_curriculum(region, n, seed=seed + 3000, start=start)
+    return random_curriculum(region, n, seed=Seeds(seed).babble_curriculum, start=start)
 
 
 def tracking_schedule(robot, p: Plan, seed: int, x_start):
@@ -430,7 +460,7 @@ def tracking_schedule(robot, p: Plan, seed: int, x_start):
         region = Region.of(robot)
         # enough items to fill the phase (each lasts >= 1 s plus its joining move)
         n = max(1, math.ceil(p.track_s / 2.0))
-        lead = random_curriculum(region, n, seed=seed + 2000, start=region_point(region, x_start))
+        lead = random_curriculum(region, n, seed=Seeds(seed).curriculum, start=region_point(region, x_start))
     return Handover(lead, p.hold_s, p.ramp_s) if (p.hold_s or p.ramp_s) else lead
 
 
@@ -459,12 +489,12 @@ def jobs(p: Plan) -> list[dict]:
     out = [dict(label="A", seed=p.spec.seed, babbling=p.babbling, config=cfg)]
     variant = None if p.babbling is None else p.babbling.variant()
     if p.second:
-        out.append(dict(label="B", seed=p.spec.seed + 1, babbling=variant, config=cfg))
+        out.append(dict(label="B", seed=Seeds(p.spec.seed).second, babbling=variant, config=cfg))
     if p.ablation:
         plain = dataclasses.replace(cfg, reward=False)
         out.append(dict(label="plain A", seed=p.spec.seed, babbling=p.babbling, config=plain))
         if p.second:
-            out.append(dict(label="plain B", seed=p.spec.seed + 1, babbling=variant, config=plain))
+            out.append(dict(label="plain B", seed=Seeds(p.spec.seed).second, babbling=variant, config=plain))
     return out
 
 

@@ -55,13 +55,13 @@ def curves(seed: int = 0) -> dict:
             second=False,
             ablation=False,
         )
-        r = run_experiment(robots.load(robot_name), spec)
+        r = run_experiment(robots.load(robot_name), spec).report
         out[name] = {"curve": r["curve"], "target": target, "metric": what, "report": _public(r)}
     return out
 
 
 def _public(report: dict) -> dict:
-    return {k: v for k, v in report.items() if not k.startswith("_") and k != "curve"}
+    return {k: v for k, v in report.items() if k != "curve"}
 
 
 def plot(data: dict, path) -> None:

@@ -318,8 +318,8 @@ def cmd_learn(args) -> dict:
         with environment(args.preset, seed) as preset:
             spec = spec_of(a)
             spec = dataclasses.replace(spec, overrides={**spec.overrides, **_relabelling(args.relabelling, preset)})
-            report = run_experiment(robot, spec, n_jobs=1, progress=False)
-        clean = {k: v for k, v in report.items() if not k.startswith("_") and k not in ("curve", "config")}
+            report = run_experiment(robot, spec, n_jobs=1, progress=False).report
+        clean = {k: v for k, v in report.items() if k not in ("curve", "config")}
         clean["sensors"] = preset.name
         clean["seed"] = seed
         out["runs"].append(clean)

@@ -95,9 +95,14 @@ def _interrupted(command: str) -> int:
     return INTERRUPTED
 
 
+def json_text(obj) -> str:
+    """One JSON object as the commands print it (keys sorted; numpy scalars and arrays converted)."""
+    return json.dumps(obj, indent=2, sort_keys=True, default=_to_builtin)
+
+
 def print_json(obj) -> None:
-    """Print one JSON object (numpy scalars and arrays converted)."""
-    print(json.dumps(obj, indent=2, sort_keys=True, default=_to_builtin))
+    """Print one JSON object (:func:`json_text`)."""
+    print(json_text(obj))
 
 
 def _to_builtin(o):

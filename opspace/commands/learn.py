@@ -26,7 +26,6 @@ from robots.errors import InvalidValueError, UnknownNameError
 from robots.sensors import SENSORS_HELP
 
 from ..arguments import add_robot_arguments, output_path, positive, robot_from_args
-from ..cli import print_json
 
 NAME = "learn"
 HELP = "learn operational-space (or resolved-velocity) control online with locally weighted RWR; compare with the analytic law"
@@ -190,27 +189,27 @@ def _run(args, preset) -> int:
     video_path = output_path(args.video, "--video", (".gif", ".mp4"))
     robot, urdf = robot_from_args(args)
     learning.plan(robot, spec, urdf)  # every option checked against this robot before any work
-    report = learning.run(robot, spec, n_jobs=args.jobs, progress=not args.quiet, urdf=urdf)
+    result = learning.run(robot, spec, n_jobs=args.jobs, progress=not args.quiet, urdf=urdf)
+    report = result.report
     report["sensors"] = preset.summary()
     if save is not None:
-        report["_runs"]["A"].learner.save(save)
+        result.runs["A"].learner.save(save)
         report["saved"] = str(save)
     if plot_path is not None:
         from opspace.experiments.plots import plot_learning
 
-        plot_learning(report, plot_path)
+        plot_learning(result, plot_path)
         report["plot"] = str(plot_path)
     if video_path is not None:
         from opspace.experiments.video import write_video
 
-        loops = report["_eval"]["_loops"]
+        loops = result.evaluation["_loops"]
         write_video(robot, (loops.learned or loops.analytic).log, video_path)
         report["video"] = str(video_path)
-    clean = {k: v for k, v in report.items() if not k.startswith("_")}
     if args.json:
-        print_json(clean)
+        print(result.to_json())
     else:
-        print(table(clean))
+        print(table(report))
     return 0
 
 

@@ -18,6 +18,9 @@ way). Every figure comes from :mod:`learning.consistency`. The schedule of one l
    first (an on-policy hold at ``x_d(0)`` and a soft start, when the schedule asks), then the
    reference itself, in chunks of ``probe_s`` after each of which the learning curve is probed
    on fixed test states (the analytic closed loop's).
+
+It returns a :class:`Result`: the JSON-ready report and, beside it, the trained learners, the
+closed loops and the region map's per-state arrays.
 """
 
 from __future__ import annotations
@@ -505,8 +508,30 @@ def robot_of(p: Plan):
     return robots.load(p.robot_name)
 
 
-def report(robot, p: Plan, runs: dict[str, Run]) -> dict:
-    """Evaluate the trained learners; the JSON-ready report of ``opspace learn``."""
+@dataclasses.dataclass
+class Result:
+    """What :func:`run` gives: the ``report`` of ``opspace learn`` (JSON-ready: numbers, lists,
+    names) and the live objects behind it, which the report never holds."""
+
+    report: dict
+    runs: dict[str, Run]
+    """The trained learners by label (``"A"``, ``"B"``, ``"plain A"``, ...)."""
+    evaluation: dict
+    """Learner A's evaluation (:func:`learning.consistency.evaluate`), with its closed loops
+    (``"_loops"``) and per-state errors."""
+    region_map: dict | None = None
+    """The region map (:func:`learning.consistency.region_map`) with its per-state arrays; None
+    without a held-out evaluation."""
+
+    def to_json(self) -> str:
+        """The report as JSON text (what ``opspace learn --json`` prints)."""
+        from opspace.cli import json_text
+
+        return json_text(self.report)
+
+
+def report(robot, p: Plan, runs: dict[str, Run]) -> Result:
+    """Evaluate the trained learners: the report of ``opspace learn`` and what is behind it."""
     spec = p.spec
     reference = default_reference(robot)
     a = runs["A"]
@@ -560,7 +585,8 @@ def report(robot, p: Plan, runs: dict[str, Run]) -> dict:
         rmap = cc.region_map(a.learner, held.pop("_logs"), region, REGION_MAP_STATES, seed=HELDOUT_SEED)
         r["heldout"] = held
         r["region_map"] = {k: v for k, v in rmap.items() if not k.startswith("_")}
-        r["_region_map"] = rmap
+    else:
+        rmap = None
     loops = ev["_loops"]
     shared = None
     if a.learner.output == "torque" and loops.analytic is not None:
@@ -593,8 +619,7 @@ def report(robot, p: Plan, runs: dict[str, Run]) -> dict:
                 if _absent(ab["torque_err_on_shared_states_median"], eb):
                     ab["two_learner_disagreement_note"] = NOT_MEANINGFUL
         r["ablation_no_reward"] = ab
-    r["_eval"], r["_runs"] = ev, runs
-    return r
+    return Result(r, runs, ev, rmap)
 
 
 def region_summary(region: Region) -> dict:
@@ -612,7 +637,7 @@ def _absent(*median_errors) -> bool:
     return any(e is None or e > 0.9 for e in median_errors)
 
 
-def run(robot, spec: Spec, n_jobs: int = 1, progress: bool = False, urdf: dict | None = None) -> dict:
+def run(robot, spec: Spec, n_jobs: int = 1, progress: bool = False, urdf: dict | None = None) -> Result:
     """Plan, train every learner (in ``n_jobs`` processes when > 1) and report (module docstring)."""
     p = plan(robot, spec, urdf)
     t0 = time.perf_counter()
@@ -620,6 +645,6 @@ def run(robot, spec: Spec, n_jobs: int = 1, progress: bool = False, urdf: dict |
     if spec.curriculum == "region":
         for run_ in runs.values():
             run_.learner.region = Region.of(robot)
-    r = report(robot, p, runs)
-    r["wall_s"] = time.perf_counter() - t0
-    return r
+    result = report(robot, p, runs)
+    result.report["wall_s"] = time.perf_counter() - t0
+    return result

@@ -22,10 +22,11 @@ def plane_axes(x_desired: np.ndarray) -> tuple[int, int]:
     return int(i), int(j)
 
 
-def plot_learning(report: dict, path) -> None:
+def plot_learning(result, path) -> None:
     """Learning curve, task paths (desired, analytic, learned; Fig. 1b of Peters, Kober & Nguyen-Tuong 2008), joint
-    paths and the error along the learned loop of an ``opspace learn`` report, to ``path``."""
-    ev = report["_eval"]
+    paths and the error along the learned loop of an ``opspace learn`` run
+    (:class:`opspace.experiments.learning.Result`), to ``path``; its region map beside it."""
+    report, ev = result.report, result.evaluation
     loops = ev["_loops"]
     curve = report["curve"]
     key = "median_rel_velocity_err" if report["law"] == "resolved_velocity" else "median_rel_torque_err"
@@ -62,8 +63,8 @@ def plot_learning(report: dict, path) -> None:
     fig.suptitle(f"{report['robot']} {law}")
     fig.tight_layout()
     save_figure(fig, path)
-    if "_region_map" in report:
-        plot_region_map(report, _sibling(path, "_region"))
+    if result.region_map is not None:
+        plot_region_map(result, _sibling(path, "_region"))
 
 
 def _sibling(path, suffix: str):
@@ -73,13 +74,15 @@ def _sibling(path, suffix: str):
     return p.with_name(p.stem + suffix + p.suffix)
 
 
-def plot_region_map(report: dict, path=None):
+def plot_region_map(result, path=None):
     """The learned-vs-analytic error over the training region (task position, colour = relative
-    error, crosses: unsupported states) and the held-out trajectories' median errors: the
-    Figure, also written to ``path`` when given."""
+    error, crosses: unsupported states) and the held-out trajectories' median errors of an
+    ``opspace learn`` run (:class:`opspace.experiments.learning.Result`): the Figure, also
+    written to ``path`` when given."""
     from matplotlib.patches import Rectangle
 
-    rmap, region = report["_region_map"], report["region"]
+    report, rmap = result.report, result.region_map
+    region = report["region"]
     x, err, sup = rmap["_x"], rmap["_err"], rmap["_supported"]
     i, j = plane_axes(x)
     names = "xyz"

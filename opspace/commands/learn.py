@@ -16,12 +16,10 @@ inertia M; no other analytic dynamics. The analytic reference is computed only f
 from __future__ import annotations
 
 import ast
+import dataclasses
 import math
 
-from learning.config import LEARNED_LAWS
-from learning.laws import FALLBACKS
-from opspace.experiments.learning import BABBLE_REFERENCES, CURRICULA
-from osc.metrics import METRICS
+from opspace.experiments.learning import Spec
 from robots.errors import InvalidValueError, UnknownNameError
 from robots.sensors import SENSORS_HELP
 
@@ -29,57 +27,21 @@ from ..arguments import add_robot_arguments, output_path, positive, robot_from_a
 
 NAME = "learn"
 HELP = "learn operational-space (or resolved-velocity) control online with locally weighted RWR; compare with the analytic law"
-MAX_MINUTES = 1440.0
-"""Largest training budget [simulated min] a run takes (24 h: its history, one row per 0.1 s, stays
-under 100 MB)."""
-MAX_HELDOUT = 1000
-"""Largest number of random held-out trajectories."""
 
 
 def add_arguments(p) -> None:
+    """The robot's options, every :class:`~opspace.experiments.learning.Spec` field's option (from
+    its metadata), then the outputs."""
     add_robot_arguments(p)
-    p.add_argument("--law", choices=tuple(LEARNED_LAWS), default="osc",
-                   help="osc: the torque law u = mu(q, qd, xdd) with --metric; resolved_velocity: qd = mu(q, xd) through a joint servo")  # fmt: skip
-    p.add_argument("--metric", choices=METRICS, help="the cost metric N of --law osc (default khatib)")
-    p.add_argument("--minutes", type=float, default=6.0, help="simulated experience per learner [min] (default 6)")
-    p.add_argument("--babble-s", type=float, help="motor babbling at the start [s] (default: the robot's schedule)")
-    p.add_argument("--seed", type=int, default=0, help="seed of learner A (B uses seed + 1)")
-    p.add_argument("--cycles", type=float, default=5, help="evaluation periods (default 5; the first is warm-up)")
-    p.add_argument("--sigma", type=float, help="exploration scale while tracking (default: the learner's)")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="a learning.config.LearnerConfig field, typed, e.g. --set forgetting=0.9999 (repeatable)")  # fmt: skip
-    p.add_argument("--payload", type=float, default=0.0, help="unknown payload at the task point [kg]")
-    p.add_argument("--friction", type=float, default=0.0, help="unknown viscous joint friction [N m s/rad]")
-    p.add_argument("--payload-change", type=float, metavar="KG", help="add this payload half way through learning")
-    p.add_argument("--null-amplitude", type=float, metavar="RAD",
-                   help="babble with a joint-space null-space pull of this amplitude: a wrong bootstrap (Cartesian babblers)")  # fmt: skip
-    p.add_argument("--no-reward", action="store_true", help="learner A without reward weighting (plain regression)")
-    p.add_argument("--consistency", action="store_true",
-                   help="the consistency test: the robot's wrong-bootstrap settings, a second learner and the ablation")  # fmt: skip
-    for flag in ("second", "ablation"):
-        g = p.add_mutually_exclusive_group()
-        what = "learner B (the two-learner disagreement)" if flag == "second" else "the no-reward ablation"
-        g.add_argument(f"--{flag}", dest=flag, action="store_true", default=None, help=f"train {what}")
-        g.add_argument(f"--no-{flag}", dest=flag, action="store_false", help=f"skip {what}")
-    p.add_argument("--curriculum", choices=CURRICULA, default="region",
-                   help="online phase: random references inside the robot's training region (default) or its figure-eight preset")  # fmt: skip
-    p.add_argument("--heldout", type=int, default=10, help="random held-out trajectories of the region evaluated (default 10)")
-    p.add_argument("--fallback", choices=FALLBACKS, default="nominal",
-                   help="what the learned law does where it has no support, in the held-out evaluation (default nominal)")  # fmt: skip
-    p.add_argument("--train-fallback", choices=FALLBACKS,
-                   help="while learning online, drive unsupported states with this law instead of an extrapolated field "
-                        "(default: the robot's schedule; none unless it says otherwise)")  # fmt: skip
-    p.add_argument("--maturity", type=float, metavar="N",
-                   help="with a train fallback, trust a state only from N effective samples behind its prediction "
-                        "(default: the robot's schedule; 0: the activation alone)")  # fmt: skip
-    g = p.add_mutually_exclusive_group()
-    g.add_argument("--maturity-context", dest="maturity_context", action="store_true", default=None,
-                   help="count the samples behind a prediction at its context (task acceleration, joint velocity)")  # fmt: skip
-    g.add_argument("--no-maturity-context", dest="maturity_context", action="store_false",
-                   help="count each field's samples wherever they were (default: the robot's schedule)")  # fmt: skip
-    p.add_argument("--babble-reference", choices=BABBLE_REFERENCES,
-                   help="what the babbler tracks: the robot's reference or random references of its region "
-                        "(default: the robot's schedule)")  # fmt: skip
+    for f in dataclasses.fields(Spec):
+        opt = f.metadata["option"]
+        if opt["negative"] is None:
+            default = [] if f.default is dataclasses.MISSING else f.default  # a factory's field: --set items
+            p.add_argument(opt["flag"], dest=f.name, default=default, **opt["argparse"])
+        else:
+            g = p.add_mutually_exclusive_group()
+            g.add_argument(opt["flag"], dest=f.name, action="store_true", default=None, **opt["argparse"])
+            g.add_argument(opt["negative"], dest=f.name, action="store_false", help=opt["negative_help"])
     p.add_argument("--json", action="store_true", help="print the JSON report (otherwise a table)")
     p.add_argument("--sensors", metavar="PRESET|FILE", help=SENSORS_HELP + "; its noise seed is --seed")
     p.add_argument("--plot", metavar="FILE.png", help="write learning curves, paths, joints and errors")
@@ -121,55 +83,25 @@ def overrides(items) -> dict:
     return out
 
 
-def spec_of(args):
-    """The :class:`~opspace.experiments.learning.Spec` of the parsed arguments (validated)."""
-    from opspace.experiments.learning import Spec
+CHECKS = {"positive": {}, "nonnegative": {"allow_zero": True}, "count": {"integer": True, "allow_zero": True}}
+"""What a :class:`~opspace.experiments.learning.Spec` field's ``check`` asks of a given value
+(keywords of :func:`opspace.arguments.positive`)."""
 
-    positive(args.minutes, "--minutes")
-    if args.minutes > MAX_MINUTES:
-        raise InvalidValueError(f"--minutes: expected at most {MAX_MINUTES:g} simulated minutes (24 h), got {args.minutes:g}")
-    positive(args.cycles, "--cycles")
-    if args.babble_s is not None:
-        positive(args.babble_s, "--babble-s")
-    if args.seed < 0:
-        raise InvalidValueError(f"--seed: expected an integer >= 0, got {args.seed}")
+
+def spec_of(args):
+    """The :class:`~opspace.experiments.learning.Spec` of the parsed arguments, each given value
+    checked as its field's option says (``--set`` items typed by :func:`overrides`)."""
     positive(args.jobs, "--jobs", integer=True)
-    for name in ("payload", "friction"):
-        positive(getattr(args, name), f"--{name}", allow_zero=True)
-    if args.sigma is not None:
-        positive(args.sigma, "--sigma", allow_zero=True)
-    if args.null_amplitude is not None:
-        positive(args.null_amplitude, "--null-amplitude")
-    positive(args.heldout, "--heldout", integer=True, allow_zero=True)
-    if args.heldout > MAX_HELDOUT:
-        raise InvalidValueError(f"--heldout: expected at most {MAX_HELDOUT} trajectories, got {args.heldout}")
-    if args.maturity is not None:
-        positive(args.maturity, "--maturity", allow_zero=True)
-    return Spec(
-        kind=args.law,
-        metric=args.metric,
-        minutes=args.minutes,
-        babble_s=args.babble_s,
-        seed=args.seed,
-        cycles=args.cycles,
-        payload=args.payload,
-        friction=args.friction,
-        payload_change=args.payload_change,
-        null_amplitude=args.null_amplitude,
-        reward=not args.no_reward,
-        second=args.second,
-        ablation=args.ablation,
-        consistency=args.consistency,
-        overrides=overrides(args.set),
-        sigma=args.sigma,
-        curriculum=args.curriculum,
-        heldout=args.heldout,
-        fallback=args.fallback,
-        train_fallback=args.train_fallback,
-        maturity=args.maturity,
-        maturity_context=args.maturity_context,
-        babble_reference=args.babble_reference,
-    )
+    values = {}
+    for f in dataclasses.fields(Spec):
+        opt, val = f.metadata["option"], getattr(args, f.name)
+        if opt["check"] is not None and val is not None:
+            val = positive(val, opt["flag"], **CHECKS[opt["check"]])
+            if opt["at_most"] is not None and val > opt["at_most"][0]:
+                limit, unit = opt["at_most"]
+                raise InvalidValueError(f"{opt['flag']}: expected at most {limit:g} {unit}, got {val:g}")
+        values[f.name] = overrides(val) if f.name == "overrides" else val
+    return Spec(**values)
 
 
 def run(args) -> int:

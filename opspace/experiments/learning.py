@@ -42,7 +42,7 @@ from learning.learner import make_learner
 from learning.support import SupportRule
 from learning.training import BABBLING, TRACKING, Handover, History, Shifted, train
 from osc.controller import Controller
-from osc.metrics import get_metric
+from osc.metrics import METRICS, get_metric
 from osc.references import default_reference
 from osc.region import Region, fit_named, random_curriculum, random_references
 from robots.errors import InvalidValueError, UnknownNameError
@@ -112,6 +112,29 @@ random references of the training region, another seed than the online phase's).
 BABBLE_REFERENCES = ("default", "region")
 
 
+MAX_MINUTES = 1440.0
+"""Largest training budget [simulated min] a run takes (24 h: its history, one row per 0.1 s of
+the default rate, stays under 100 MB)."""
+MAX_HELDOUT = 1000
+"""Largest number of random held-out trajectories."""
+
+
+def _field(default, flag: str, *, check: str | None = None, at_most: tuple | None = None, negative: str | None = None,
+           negative_help: str | None = None, **argparse_keywords):  # fmt: skip
+    """A :class:`Spec` field with its ``opspace learn`` option: ``flag`` and the ``argparse``
+    keywords (help, type, choices, action, ...); ``check``, what a given value must be
+    (``"positive"``, ``"nonnegative"``, ``"count"``: an integer >= 0) and ``at_most`` its bound
+    and the bound's unit, ``(limit, "unit")``;
+    ``negative``, the flag of a tri-state pair (``--x`` / ``--no-x``, None when neither is
+    given). ``default`` may be a factory (``dict``). The command line is generated from these
+    (:func:`opspace.commands.learn.add_arguments`), so an option is written once."""
+    option = dict(flag=flag, check=check, at_most=at_most, negative=negative, negative_help=negative_help,
+                  argparse=argparse_keywords)  # fmt: skip
+    if callable(default):
+        return dataclasses.field(default_factory=default, metadata={"option": option})
+    return dataclasses.field(default=default, metadata={"option": option})
+
+
 @dataclasses.dataclass(frozen=True)
 class Spec:
     """What to run (see :func:`run`; the command line's ``opspace learn`` options).
@@ -157,29 +180,54 @@ class Spec:
             (:data:`SCHEDULE_DEFAULTS`); None: the schedule's.
     """
 
-    kind: str = "osc"
-    metric: object = None
-    minutes: float = 6.0
-    babble_s: float | None = None
-    seed: int = 0
-    cycles: float = 5
-    payload: float = 0.0
-    friction: float = 0.0
-    payload_change: float | None = None
-    null_amplitude: float | None = None
-    reward: bool = True
-    second: bool | None = None
-    ablation: bool | None = None
-    consistency: bool = False
-    overrides: dict = dataclasses.field(default_factory=dict)
-    sigma: float | None = None
-    curriculum: str = "region"
-    heldout: int = HELDOUT_TRAJECTORIES
-    fallback: str = "nominal"
-    train_fallback: str | None = None
-    maturity: float | None = None
-    maturity_context: bool | None = None
-    babble_reference: str | None = None
+    kind: str = _field("osc", "--law", choices=tuple(LEARNED_LAWS),
+                       help="osc: the torque law u = mu(q, qd, xdd) with --metric; resolved_velocity: qd = mu(q, xd) through a joint servo")  # fmt: skip
+    metric: object = _field(None, "--metric", choices=METRICS, help="the cost metric N of --law osc (default khatib)")
+    minutes: float = _field(6.0, "--minutes", type=float, check="positive", at_most=(MAX_MINUTES, "simulated minutes (24 h)"),
+                            help="simulated experience per learner [min] (default 6)")  # fmt: skip
+    babble_s: float | None = _field(None, "--babble-s", type=float, check="positive",
+                                    help="motor babbling at the start [s] (default: the robot's schedule)")  # fmt: skip
+    seed: int = _field(0, "--seed", type=int, check="count", help="seed of learner A (B uses seed + 1)")
+    cycles: float = _field(5, "--cycles", type=float, check="positive",
+                           help="evaluation periods (default 5; the first is warm-up)")  # fmt: skip
+    payload: float = _field(0.0, "--payload", type=float, check="nonnegative", help="unknown payload at the task point [kg]")
+    friction: float = _field(0.0, "--friction", type=float, check="nonnegative",
+                             help="unknown viscous joint friction [N m s/rad]")  # fmt: skip
+    payload_change: float | None = _field(None, "--payload-change", type=float, metavar="KG",
+                                          help="add this payload half way through learning")  # fmt: skip
+    null_amplitude: float | None = _field(None, "--null-amplitude", type=float, metavar="RAD", check="positive",
+                                          help="babble with a joint-space null-space pull of this amplitude: a wrong bootstrap (Cartesian babblers)")  # fmt: skip
+    reward: bool = _field(True, "--no-reward", action="store_false",
+                          help="learner A without reward weighting (plain regression)")  # fmt: skip
+    second: bool | None = _field(None, "--second", negative="--no-second",
+                                 help="train learner B (the two-learner disagreement)",
+                                 negative_help="skip learner B (the two-learner disagreement)")  # fmt: skip
+    ablation: bool | None = _field(None, "--ablation", negative="--no-ablation",
+                                   help="train the no-reward ablation", negative_help="skip the no-reward ablation")  # fmt: skip
+    consistency: bool = _field(False, "--consistency", action="store_true",
+                               help="the consistency test: the robot's wrong-bootstrap settings, a second learner and the ablation")  # fmt: skip
+    overrides: dict = _field(dict, "--set", action="append", metavar="KEY=VALUE",
+                             help="a learning.config.LearnerConfig field, typed, e.g. --set forgetting=0.9999 (repeatable)")  # fmt: skip
+    sigma: float | None = _field(None, "--sigma", type=float, check="nonnegative",
+                                 help="exploration scale while tracking (default: the learner's)")  # fmt: skip
+    curriculum: str = _field("region", "--curriculum", choices=CURRICULA,
+                             help="online phase: random references inside the robot's training region (default) or its figure-eight preset")  # fmt: skip
+    heldout: int = _field(HELDOUT_TRAJECTORIES, "--heldout", type=int, check="count", at_most=(MAX_HELDOUT, "trajectories"),
+                          help=f"random held-out trajectories of the region evaluated (default {HELDOUT_TRAJECTORIES})")  # fmt: skip
+    fallback: str = _field("nominal", "--fallback", choices=FALLBACKS,
+                           help="what the learned law does where it has no support, in the held-out evaluation (default nominal)")  # fmt: skip
+    train_fallback: str | None = _field(None, "--train-fallback", choices=FALLBACKS,
+                                        help="while learning online, drive unsupported states with this law instead of an extrapolated field "
+                                             "(default: the robot's schedule; none unless it says otherwise)")  # fmt: skip
+    maturity: float | None = _field(None, "--maturity", type=float, metavar="N", check="nonnegative",
+                                    help="with a train fallback, trust a state only from N effective samples behind its prediction "
+                                         "(default: the robot's schedule; 0: the activation alone)")  # fmt: skip
+    maturity_context: bool | None = _field(None, "--maturity-context", negative="--no-maturity-context",
+                                           help="count the samples behind a prediction at its context (task acceleration, joint velocity)",
+                                           negative_help="count each field's samples wherever they were (default: the robot's schedule)")  # fmt: skip
+    babble_reference: str | None = _field(None, "--babble-reference", choices=BABBLE_REFERENCES,
+                                          help="what the babbler tracks: the robot's reference or random references of its region "
+                                               "(default: the robot's schedule)")  # fmt: skip
 
 
 @dataclasses.dataclass

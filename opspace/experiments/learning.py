@@ -53,6 +53,33 @@ CURRICULA = ("region", "figure8")
 HELDOUT_TRAJECTORIES = 10
 HELDOUT_SEED = 2**31 - 1
 """Seed of the held-out trajectories and the region map: never a learner's (:class:`Seeds`)."""
+REGION_MAP_STATES = 1000
+BABBLERS = {"joint": JointBabbling, "cartesian": CartesianBabbling}
+BABBLING_FIELDS = {f.name for cls in BABBLERS.values() for f in dataclasses.fields(cls)}
+SCHEDULE_DEFAULTS = {
+    "babbler": "joint",
+    "babble_s": 60.0,
+    "hold_periods": 0,
+    "ramp_periods": 0,
+    "sigma_babble": None,
+    "clip_torques": False,
+    "compare": False,
+    "probe_s": 60.0,
+    "babble_noise_by_metric": {},
+    "train_fallback": "none",
+    "maturity": 0.0,
+    "maturity_context": False,
+    "babble_reference": "default",
+}
+"""Schedule keys of ``[learner.<kind>.schedule]`` and their defaults (a user's arm gets these).
+Over the region the settings derived from the arm (:func:`learning.derived.region_settings`) set
+the support rule's keys, and a robot's ``[learner.<kind>.region]`` may set schedule keys too
+(besides learner settings), on top of them. ``train_fallback`` and ``maturity``: the online phase's behaviour
+in unsupported states, its maturity threshold and whether the samples are counted at the
+query's context (:class:`Spec`); ``babble_reference``: what the
+babbler tracks, ``"default"`` (the robot's reference) or ``"region"`` (a seeded curriculum of
+random references of the training region, another seed than the online phase's)."""
+BABBLE_REFERENCES = ("default", "region")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -83,33 +110,6 @@ class Seeds:
     def second(self) -> int:
         """Learner B's seed (of learner A's)."""
         return self.learner + 1
-REGION_MAP_STATES = 1000
-BABBLERS = {"joint": JointBabbling, "cartesian": CartesianBabbling}
-BABBLING_FIELDS = {f.name for cls in BABBLERS.values() for f in dataclasses.fields(cls)}
-SCHEDULE_DEFAULTS = {
-    "babbler": "joint",
-    "babble_s": 60.0,
-    "hold_periods": 0,
-    "ramp_periods": 0,
-    "sigma_babble": None,
-    "clip_torques": False,
-    "compare": False,
-    "probe_s": 60.0,
-    "babble_noise_by_metric": {},
-    "train_fallback": "none",
-    "maturity": 0.0,
-    "maturity_context": False,
-    "babble_reference": "default",
-}
-"""Schedule keys of ``[learner.<kind>.schedule]`` and their defaults (a user's arm gets these).
-Over the region the settings derived from the arm (:func:`learning.derived.region_settings`) set
-the support rule's keys, and a robot's ``[learner.<kind>.region]`` may set schedule keys too
-(besides learner settings), on top of them. ``train_fallback`` and ``maturity``: the online phase's behaviour
-in unsupported states, its maturity threshold and whether the samples are counted at the
-query's context (:class:`Spec`); ``babble_reference``: what the
-babbler tracks, ``"default"`` (the robot's reference) or ``"region"`` (a seeded curriculum of
-random references of the training region, another seed than the online phase's)."""
-BABBLE_REFERENCES = ("default", "region")
 
 
 MAX_MINUTES = 1440.0

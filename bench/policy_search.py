@@ -18,6 +18,7 @@ import numpy as np
 
 from learning.policy_search import METHODS, make_task
 from learning.policy_search import run as run_search
+from opspace.plots import plot_return_curves
 
 HERE = Path(__file__).parent
 SEEDS = (0, 1, 2, 3, 4)
@@ -43,41 +44,6 @@ def learning_curves(task_name: str, budget: int, seeds=SEEDS, methods=METHODS) -
             "wall_s": float(sum(r.wall_s for r in runs)),
         }
     return out
-
-
-def plot_curves(curves: dict, path, title: str = "", reference: float | None = None) -> None:
-    """Return versus rollouts (log x): per method the mean over seeds and the min-max band.
-
-    ``curves``: ``{label: (list of rollout arrays, list of return arrays)}``, one pair per seed
-    (a method's seeds share the rollout grid). With a ``reference`` (the exact optimum) the gap
-    ``reference - return`` is plotted instead, on log-log axes.
-    """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
-    for label, (xs, ys) in curves.items():
-        x = np.maximum(np.asarray(xs[0]), 1)
-        y = np.asarray(ys, dtype=float).reshape(len(ys), -1)
-        if reference is not None:
-            y = np.maximum(reference - y, 1e-6)
-        (line,) = ax.plot(x, y.mean(axis=0), label=label)
-        if len(y) > 1:
-            ax.fill_between(x, y.min(axis=0), y.max(axis=0), color=line.get_color(), alpha=0.15, lw=0)
-    ax.set_xscale("log")
-    ax.set_xlabel("rollouts")
-    ax.set_ylabel("return of the mean policy")
-    if reference is not None:
-        ax.set_yscale("log")
-        ax.set_ylabel("exact optimum - return of the mean policy")
-    ax.set_title(title)
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def summarise(task_name: str, curves: dict, budget: int) -> dict:
@@ -116,7 +82,7 @@ def run(quick: bool = False) -> dict:
         if not quick:
             plot = {m: ([c["rollouts"]] * len(c["returns"]), list(c["returns"])) for m, c in curves.items()}
             title = f"{task_name}: mean of {len(seeds)} seeds (band: min-max)"
-            plot_curves(plot, HERE / f"policy_search_{task_name}.png", title, reference)
+            plot_return_curves(plot, HERE / f"policy_search_{task_name}.png", title, reference)
     return {"policy_search": result}
 
 

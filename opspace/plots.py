@@ -1,7 +1,8 @@
-"""Figures of the training region (matplotlib Figure objects, no pyplot; files written atomically).
+"""Figures of the commands (matplotlib Figure objects, no pyplot; files written atomically).
 
 :func:`plot_region` draws the region's box, the task paths of a set of references in it and,
-optionally, the task points and joint states a run visited.
+optionally, the task points and joint states a run visited; :func:`plot_return_curves` the
+learning curves of episodic policy search.
 """
 
 from __future__ import annotations
@@ -88,6 +89,38 @@ def plot_region(
     if path is not None:
         save_figure(fig, path)
     return fig
+
+
+def plot_return_curves(curves: dict, path, title: str = "", reference: float | None = None) -> None:
+    """Return versus rollouts (log x), to ``path``: per method the mean over seeds and the min-max band.
+
+    ``curves``: ``{label: (list of rollout arrays, list of return arrays)}``, one pair per seed
+    (a method's seeds share the rollout grid). With a ``reference`` (the exact optimum) the gap
+    ``reference - return`` is plotted instead, on log-log axes.
+    """
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6.4, 4.2))
+    ax = fig.subplots()
+    for label, (xs, ys) in curves.items():
+        x = np.maximum(np.asarray(xs[0]), 1)
+        y = np.asarray(ys, dtype=float).reshape(len(ys), -1)
+        if reference is not None:
+            y = np.maximum(reference - y, 1e-6)
+        (line,) = ax.plot(x, y.mean(axis=0), label=label)
+        if len(y) > 1:
+            ax.fill_between(x, y.min(axis=0), y.max(axis=0), color=line.get_color(), alpha=0.15, lw=0)
+    ax.set_xscale("log")
+    ax.set_xlabel("rollouts")
+    ax.set_ylabel("return of the mean policy")
+    if reference is not None:
+        ax.set_yscale("log")
+        ax.set_ylabel("exact optimum - return of the mean policy")
+    ax.set_title(title)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    save_figure(fig, path, dpi=110)
 
 
 def save_figure(fig, path, dpi: int = 100) -> None:

@@ -6,7 +6,6 @@ import sys
 
 from learning.policy_search import METHODS, TASKS, make_task
 from learning.policy_search import run as run_search
-
 from robots.errors import InvalidValueError
 
 from ..arguments import output_path, positive
@@ -59,9 +58,9 @@ def run(args) -> int:
     output_path(args.plot, "--plot", (".png", ".pdf", ".svg"))
     report = run_report(args.task, args.method, args.rollouts, args.seed, progress=not args.no_progress)
     if args.plot:
-        from bench.policy_search import plot_curves
+        from ..plots import plot_return_curves
 
-        plot_curves({args.method: ([report["curve_rollouts"]], [report["returns"]])}, args.plot, title=args.task)
+        plot_return_curves({args.method: ([report["curve_rollouts"]], [report["returns"]])}, args.plot, title=args.task)
     if args.json:
         print_json(report)
     else:

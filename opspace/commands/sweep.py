@@ -20,6 +20,7 @@ import argparse
 import sys
 
 from ..cli import print_json
+from ..sweep.grid import BACKENDS
 
 NAME = "sweep"
 HELP = "run learn, track, policy-search, ... over a grid of seeds and options (local processes or Ray)"
@@ -43,7 +44,7 @@ def _grid_options(p) -> None:
     )
     p.add_argument(
         "--backend",
-        choices=("auto", "process", "ray"),
+        choices=BACKENDS,
         default="auto",
         help="process: local worker processes; ray: Ray (RAY_ADDRESS, else a local instance); "
         "auto: ray if RAY_ADDRESS is set (default)",

@@ -59,12 +59,12 @@ class History:
 
     def extend(self, other: History) -> History:
         """Append ``other``'s rows (a later phase); its divergence, if any, is kept."""
-        for key in self.KEYS:
-            getattr(self, key).extend(getattr(other, key))
+        if self.row_s is not None and other.row_s is not None and not math.isclose(other.row_s, self.row_s):
+            raise InvalidValueError(f"History.extend: rows of {other.row_s} s after rows of {self.row_s} s")
         if self.row_s is None:
             self.row_s = other.row_s
-        elif other.row_s is not None and not math.isclose(other.row_s, self.row_s):
-            raise InvalidValueError(f"History.extend: rows of {other.row_s} s after rows of {self.row_s} s")
+        for key in self.KEYS:
+            getattr(self, key).extend(getattr(other, key))
         if other.diverged_at is not None:
             self.diverged_at = other.diverged_at
         return self

@@ -4,14 +4,16 @@ budgets on planar3 and the panda (torque and velocity outputs), the no-reward ab
 analytic dynamics used, the wrong-model effect, save/load round trip and bad files.
 The full-budget figures come from ``opspace learn`` (BENCHMARKS.md)."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 import robots
 from learning import consistency as cc
 from learning.babbling import CartesianBabbling, Exploring, ExploringRate, JointBabbling, TransposeRate
-from learning.laws import learned_law, rate_servo
 from learning.config import LearnerConfig, kind_config
+from learning.laws import learned_law, rate_servo
 from learning.learner import make_learner
 from learning.persistence import load
 from learning.training import BABBLING, Handover, SoftStart, train
@@ -76,6 +78,18 @@ def test_without_the_reward_the_null_space_is_not_the_analytic_one(planar_khatib
     err_rwr = np.median(cc.torque_errors(learner, shared))
     err_plain = np.median(cc.torque_errors(plain, shared))
     assert err_plain > 3 * err_rwr, f"{err_plain=} {err_rwr=}"
+
+
+def test_a_history_knows_its_row_period_and_refuses_to_mix_two(planar_khatib):
+    _, hist, sim, _ = planar_khatib
+    # rows every 100 control steps of 1 ms, both phases; the times of the rows say the same
+    assert hist.row_s == pytest.approx(100 * sim.dt, rel=1e-12)
+    assert np.diff(hist.t) == pytest.approx(hist.row_s, rel=1e-9)
+    other = dataclasses.replace(hist, row_s=2 * hist.row_s, t=[], phase=[], err=[], fields=[], tau=[], ess=[], omega=[])
+    n = len(hist.t)
+    with pytest.raises(InvalidValueError, match="rows of"):
+        hist.extend(other)
+    assert len(hist.t) == n and hist.row_s == pytest.approx(100 * sim.dt)  # nothing appended
 
 
 def test_learner_uses_no_analytic_dynamics_but_the_nominal_inertia():

@@ -490,8 +490,8 @@ def train_one(robot, p: Plan, label: str, seed: int, babbling, config: LearnerCo
 def babble_reference(robot, p: Plan, seed: int):
     """What the babbler tracks: the robot's default reference, or (``babble_reference = "region"``
     and a velocity-free torque learner's Cartesian babbler) a seeded curriculum of random
-    references of the training region from the home task point, drawn with the seed's
-    :attr:`Seeds.babble_curriculum` (never the online phase's nor the held-out seed)."""
+    references of the training region from the home task point, drawn with
+    ``Seeds(seed).babble_curriculum`` (never the online phase's stream nor the held-out one)."""
     if p.schedule["babble_reference"] != "region" or p.spec.kind != "osc":
         return default_reference(robot)
     region = Region.of(robot)

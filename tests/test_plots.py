@@ -43,6 +43,7 @@ def test_plot_region_3d_and_bad_input(tmp_path):
 
 
 def test_plot_region_map_returns_the_figure_and_writes_only_when_asked(tmp_path):
+    from opspace.experiments.learning import Result
     from opspace.experiments.plots import plot_region_map
 
     rng = np.random.default_rng(0)
@@ -50,12 +51,13 @@ def test_plot_region_map_returns_the_figure_and_writes_only_when_asked(tmp_path)
     report = {
         "law": "khatib",
         "region": {"center_m": [1.5, 1.0], "size_m": [0.8, 0.5]},
-        "_region_map": {"_x": x, "_err": rng.uniform(0, 0.1, 50), "_supported": rng.uniform(size=50) > 0.2,
-                        "median": 0.05, "supported_fraction": 0.8},  # fmt: skip
         "heldout": {"trajectories": {"random0": {"median_rel_torque_err": 0.02}, "point": {"median_rel_torque_err": None}}},
     }
-    fig = plot_region_map(report)
+    region_map = {"_x": x, "_err": rng.uniform(0, 0.1, 50), "_supported": rng.uniform(size=50) > 0.2, "median": 0.05,
+                  "supported_fraction": 0.8}  # fmt: skip
+    result = Result(report, runs={}, evaluation={}, region_map=region_map)
+    fig = plot_region_map(result)
     assert len(fig.axes) == 3 and not list(tmp_path.iterdir())  # map, colour bar, bars; no file
     assert "supported 80 %" in fig.axes[0].get_title()
-    plot_region_map(report, tmp_path / "map.png")
+    plot_region_map(result, tmp_path / "map.png")
     assert (tmp_path / "map.png").stat().st_size > 1000
